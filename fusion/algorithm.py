@@ -1,0 +1,523 @@
+"""Algorithm 1 of the paper (collaborative visual perception) as a state machine.
+
+Each :meth:`TeamFusion.step` takes one :class:`RobotMeasurement` per robot j: its candidate
+boxes, their feature scores ``d_{j,k}`` in [-1, 1] (feature 0 = HOG shape, 1 = H-S colour),
+their ground points, which box is its own KCF tracker's (if any) and the tracking
+confidence ``T_j``. Candidates of all robots are first associated into world regions z
+(:func:`fusion.association.associate`, priority = the candidate's fused score with the
+robot's current weights, ``+inf`` for a robot's tracked box so the tracker's box
+represents the robot in its region). Then, as in Algorithm 1:
+
+flag = 0 (searching)
+    Omega = the robots (allowed by the mode) with at least one candidate on the ground:
+    they "detect the interested area". Their ``w_j`` and ``lambda_{j,k}`` are the initial
+    values. For each region z, ``d_j(z)`` (eq. 1) for the Omega robots with a candidate in
+    z and ``V(z)`` (eq. 2) over those robots. Only regions with at least one Omega
+    candidate are eligible; ``z* = argmax V(z)``, ties to the lowest region index
+    (regions are numbered as :func:`associate` creates them). If ``V(z*) >= sigma``:
+    flag = 1, Omega robots with ``d_j(z*) < 0`` or no candidate in z* exit Omega, the
+    others start tracking their box of z*. Else there is no decision.
+
+flag = 1 (tracking)
+    z* = the region whose centre is nearest the previous shared estimate, within
+    ``gate_radius_m`` (ties: lowest index). If there is none, V = 0 and the machine resets
+    (even if ``sigma = 0``: the target has left every view). For every robot in Omega:
+    ``w_j = voting_weight(T_j)`` (eq. 11) and, if it has a candidate in z*,
+    ``lambda_{j,k} = feature_weight(d_{j,k}(z*) / d_j(z*))`` (eq. 15) with ``d_j`` computed
+    from the previous ``lambda`` (``|d_j| < FUSED_SCORE_EPS`` keeps the previous ``lambda``).
+    Then ``d_j`` and ``V`` are recomputed (eqs. 1, 2). If ``V >= sigma``: Omega robots with
+    ``d_j(z*) < 0`` or no candidate in z* exit Omega and get the initial weights back;
+    robots that were outside Omega at the start of the step, have a candidate in z* and
+    ``d_j(z*) >= 0`` with the initial weights join Omega and start tracking (a robot that
+    has just exited does not rejoin in the same step). If ``V < sigma``: flag = 0 and
+    Omega, ``w``, ``lambda`` are re-initialised.
+
+Interpretation decisions beyond the paper:
+
+- A decision needs at least one robot left in Omega to track the target. If none is
+  left after the exits (only possible when the voting weights are 0 and ``sigma = 0``), a
+  searching step makes no decision and a tracking step resets.
+- Re-initialised Omega is empty; it is rebuilt at the next searching step.
+- The shared estimate is the mean of the z* ground points of the robots in Omega (after
+  exits and joins), weighted by ``w_j`` (equal weights if all are 0); None without a
+  decision. It gates the next step. Robots outside Omega receive it in the output.
+- ``V`` is reported only with a decision (0 otherwise); ``region_votes`` always hold the
+  eq.-2 vote of every region under the step's Omega and weights.
+- A robot (re)starts its tracker when it enters tracking, or when its tracked box is not
+  its box of z* (the tracker drifted to another region).
+
+Modes: ``adaptive`` as above; ``fixed``: the same set logic with ``w`` and ``lambda``
+always at their initial values; ``single``: only robot ``single_robot`` may be in Omega,
+adaptive ``lambda``, constant ``w``; ``hog`` / ``hs``: ``lambda`` fixed to
+``(initial, 0)`` / ``(0, initial)`` (other features 0), adaptive ``w``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from fusion.association import Association, associate
+from fusion.equations import fuse_features, team_vote, update_feature_weights, voting_weight
+
+__all__ = [
+    "FEATURE_HOG",
+    "FEATURE_HS",
+    "MODES",
+    "FusionConfig",
+    "FusionOutput",
+    "RobotMeasurement",
+    "TeamFusion",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+#: Index of the HOG (shape) feature in ``feature_scores`` and ``feature_weights``.
+FEATURE_HOG: int = 0
+#: Index of the H-S histogram (colour) feature.
+FEATURE_HS: int = 1
+#: Allowed values of :attr:`FusionConfig.mode`.
+MODES: tuple[str, ...] = ("adaptive", "fixed", "single", "hog", "hs")
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+def _readonly(array: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
+    out = np.array(array, dtype=dtype, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class FusionConfig:
+    """Settings of Algorithm 1.
+
+    Attributes:
+        mode: One of :data:`MODES` (see the module docstring).
+        sigma: Decision threshold on V, finite and >= 0 (the paper's sigma).
+        initial_voting_weight: Initial ``w_j``, finite and >= 0.
+        initial_feature_weight: Initial ``lambda_{j,k}``, finite and >= 0.
+        association_radius_m: Join radius of world regions in metres, finite and > 0.
+        gate_radius_m: Max distance in metres from the previous estimate to the tracked
+            region's centre, finite and > 0.
+        single_robot: The robot allowed in Omega in ``single`` mode, in [0, num_robots).
+        num_robots: Number of robots J, >= 1.
+        num_features: Number of features K, >= 1 (>= 2 for ``hog`` / ``hs``).
+    """
+
+    mode: str = "adaptive"
+    sigma: float = 0.0
+    initial_voting_weight: float = 0.5
+    initial_feature_weight: float = 0.5
+    association_radius_m: float = 0.5
+    gate_radius_m: float = 1.0
+    single_robot: int = 0
+    num_robots: int = 3
+    num_features: int = 2
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        for name in ("sigma", "initial_voting_weight", "initial_feature_weight"):
+            value = getattr(self, name)
+            if not _is_real(value) or not (math.isfinite(value) and value >= 0.0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        for name in ("association_radius_m", "gate_radius_m"):
+            value = getattr(self, name)
+            if not _is_real(value) or not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a finite number > 0 (metres), got {value!r}")
+        if not _is_int(self.num_robots) or self.num_robots < 1:
+            raise ValueError(f"num_robots must be an integer >= 1, got {self.num_robots!r}")
+        min_features = 2 if self.mode in ("hog", "hs") else 1
+        if not _is_int(self.num_features) or self.num_features < min_features:
+            raise ValueError(
+                f"num_features must be an integer >= {min_features} in mode {self.mode!r}, "
+                f"got {self.num_features!r}"
+            )
+        if not _is_int(self.single_robot) or not 0 <= self.single_robot < self.num_robots:
+            raise ValueError(
+                f"single_robot must be an integer in [0, {self.num_robots}), "
+                f"got {self.single_robot!r}"
+            )
+
+    def initial_feature_weights(self) -> FloatArray:
+        """Initial ``lambda_j`` of one robot, shape (K,), as the mode fixes it."""
+        weights = np.full(self.num_features, float(self.initial_feature_weight))
+        if self.mode == "hog":
+            weights[:] = 0.0
+            weights[FEATURE_HOG] = self.initial_feature_weight
+        elif self.mode == "hs":
+            weights[:] = 0.0
+            weights[FEATURE_HS] = self.initial_feature_weight
+        return weights
+
+    def allowed_in_omega(self) -> npt.NDArray[np.bool_]:
+        """Which robots the mode lets into Omega, shape (J,)."""
+        if self.mode == "single":
+            allowed = np.zeros(self.num_robots, dtype=bool)
+            allowed[self.single_robot] = True
+            return allowed
+        return np.ones(self.num_robots, dtype=bool)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotMeasurement:
+    """What one robot reports at one step.
+
+    Attributes:
+        boxes: Candidate boxes ``(x, y, w, h)`` in pixels, shape (N, 4), finite, w, h >= 0.
+        feature_scores: ``d_{j,k}`` per candidate, shape (N, K), finite, in [-1, 1].
+        ground_xy: Ground point per candidate in world metres, shape (N, 2); a non-finite
+            row means "not on the ground" and the candidate takes no part in association.
+        tracked_index: Which box is the robot's own KCF tracker box, None if not tracking.
+        tracking_confidence: ``T_j`` (normalised KCF peak, 0 when not tracking), finite, >= 0.
+    """
+
+    boxes: FloatArray
+    feature_scores: FloatArray
+    ground_xy: FloatArray
+    tracked_index: int | None = None
+    tracking_confidence: float = 0.0
+
+    def __post_init__(self) -> None:
+        boxes = _readonly(self.boxes)
+        scores = _readonly(self.feature_scores)
+        ground = _readonly(self.ground_xy)
+        if boxes.ndim != 2 or boxes.shape[1] != 4:
+            raise ValueError(f"boxes must have shape (N, 4), got shape {boxes.shape}")
+        n = boxes.shape[0]
+        if not np.isfinite(boxes).all() or (boxes[:, 2:] < 0.0).any():
+            raise ValueError(f"boxes must be finite with w, h >= 0, got {boxes!r}")
+        if scores.ndim != 2 or scores.shape[0] != n or scores.shape[1] < 1:
+            raise ValueError(f"feature_scores must have shape ({n}, K>=1), got {scores.shape}")
+        if not (np.isfinite(scores).all() and (np.abs(scores) <= 1.0).all()):
+            raise ValueError(f"feature_scores must be finite and in [-1, 1], got {scores!r}")
+        if ground.shape != (n, 2):
+            raise ValueError(f"ground_xy must have shape ({n}, 2), got shape {ground.shape}")
+        if self.tracked_index is not None and (
+            not _is_int(self.tracked_index) or not 0 <= self.tracked_index < n
+        ):
+            raise ValueError(
+                f"tracked_index must be None or an integer in [0, {n}), got {self.tracked_index!r}"
+            )
+        confidence = self.tracking_confidence
+        if not _is_real(confidence) or not (math.isfinite(confidence) and confidence >= 0.0):
+            raise ValueError(
+                f"tracking_confidence must be a finite number >= 0, got {confidence!r}"
+            )
+        object.__setattr__(self, "boxes", boxes)
+        object.__setattr__(self, "feature_scores", scores)
+        object.__setattr__(self, "ground_xy", ground)
+        if self.tracked_index is not None:
+            object.__setattr__(self, "tracked_index", int(self.tracked_index))
+        object.__setattr__(self, "tracking_confidence", float(confidence))
+
+    @classmethod
+    def empty(cls, num_features: int = 2) -> RobotMeasurement:
+        """A robot that sees no candidate (and does not track)."""
+        return cls(np.zeros((0, 4)), np.zeros((0, num_features)), np.zeros((0, 2)))
+
+    @property
+    def num_candidates(self) -> int:
+        """Number of candidates N."""
+        return int(self.boxes.shape[0])
+
+    @property
+    def num_features(self) -> int:
+        """Number of features K."""
+        return int(self.feature_scores.shape[1])
+
+
+@dataclass(frozen=True, eq=False)
+class FusionOutput:
+    """Result of one :meth:`TeamFusion.step` (arrays are read-only).
+
+    Attributes:
+        flag: Algorithm 1's flag after the step: 0 searching, 1 tracking.
+        decision: Whether the team decided on a target region this step.
+        V: Team vote of the target region (eq. 2); 0 without a decision.
+        target_region: Index of z* in the region arrays, -1 without a decision.
+        estimate_xy: Shared target estimate (2,) in world metres, None without a decision.
+        omega: Per robot, whether it is in Omega after the step.
+        voting_weights: ``w_j`` after the step, (J,), finite, >= 0.
+        feature_weights: ``lambda_{j,k}`` after the step, (J, K), finite, >= 0.
+        fused_scores: ``d_j(z*)`` (eq. 1) as used for the decision, (J,); 0 where robot j
+            has no candidate in z* or there is no decision.
+        region_centres: World regions' centres (M, 2).
+        region_votes: ``V(z)`` of every region (M,) under the step's Omega and weights.
+        region_members: (M, J) candidate index of robot j in region m, -1 if none.
+        target_box_index: Per robot, its candidate index in z* (-1 if none), (J,).
+        start_tracking: Per robot, whether its tracker must (re)start on that box.
+    """
+
+    flag: int
+    decision: bool
+    V: float
+    target_region: int
+    estimate_xy: FloatArray | None
+    omega: tuple[bool, ...]
+    voting_weights: FloatArray
+    feature_weights: FloatArray
+    fused_scores: FloatArray
+    region_centres: FloatArray
+    region_votes: FloatArray
+    region_members: IntArray
+    target_box_index: IntArray
+    start_tracking: tuple[bool, ...]
+
+    @property
+    def tracking(self) -> tuple[bool, ...]:
+        """Per robot, whether it tracks the target (in Omega while flag = 1)."""
+        return tuple(bool(o and self.flag == 1) for o in self.omega)
+
+
+class TeamFusion:
+    """Algorithm 1: the two-level adaptive fusion of a team of robots.
+
+    Args:
+        config: Settings; the defaults of :class:`FusionConfig` if None.
+    """
+
+    def __init__(self, config: FusionConfig | None = None) -> None:
+        self._config = config if config is not None else FusionConfig()
+        self._allowed = self._config.allowed_in_omega()
+        self._initial_lambda = self._config.initial_feature_weights()
+        self.reset()
+
+    @property
+    def config(self) -> FusionConfig:
+        """The settings."""
+        return self._config
+
+    @property
+    def flag(self) -> int:
+        """0 searching, 1 tracking."""
+        return self._flag
+
+    @property
+    def omega(self) -> tuple[bool, ...]:
+        """Per robot, whether it is in Omega."""
+        return tuple(bool(o) for o in self._omega)
+
+    @property
+    def voting_weights(self) -> FloatArray:
+        """Copy of ``w_j``, (J,)."""
+        return self._w.copy()
+
+    @property
+    def feature_weights(self) -> FloatArray:
+        """Copy of ``lambda_{j,k}``, (J, K)."""
+        return self._lam.copy()
+
+    @property
+    def estimate_xy(self) -> FloatArray | None:
+        """Copy of the shared estimate, None if the team has no target."""
+        return None if self._estimate is None else self._estimate.copy()
+
+    def reset(self) -> None:
+        """Back to Algorithm 1's initial state (lines 1-2): flag 0, initial weights."""
+        cfg = self._config
+        self._flag = 0
+        self._omega = np.zeros(cfg.num_robots, dtype=bool)
+        self._w = np.full(cfg.num_robots, float(cfg.initial_voting_weight))
+        self._lam = np.tile(self._initial_lambda, (cfg.num_robots, 1))
+        self._estimate: FloatArray | None = None
+
+    def _reinitialise(self, robots: npt.NDArray[np.bool_]) -> None:
+        self._w[robots] = self._config.initial_voting_weight
+        self._lam[robots] = self._initial_lambda
+
+    def _check(self, measurements: Sequence[RobotMeasurement]) -> list[RobotMeasurement]:
+        cfg = self._config
+        items = list(measurements)
+        if len(items) != cfg.num_robots:
+            raise ValueError(
+                f"measurements must hold one RobotMeasurement per robot ({cfg.num_robots}), "
+                f"got {len(items)}"
+            )
+        for j, m in enumerate(items):
+            if not isinstance(m, RobotMeasurement):
+                raise ValueError(f"measurements[{j}] must be a RobotMeasurement, got {m!r}")
+            if m.num_features != cfg.num_features:
+                raise ValueError(
+                    f"measurements[{j}].feature_scores must have {cfg.num_features} "
+                    f"columns, got {m.num_features}"
+                )
+        return items
+
+    def _region_scores(
+        self, items: list[RobotMeasurement], regions: Association, lam: FloatArray
+    ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
+        # d_j(z) of every region and robot (eq. 1), 0 where robot j has no candidate in z.
+        members = regions.members
+        scores = np.zeros((regions.num_regions, self._config.num_robots))
+        for j, m in enumerate(items):
+            rows = np.flatnonzero(members[:, j] >= 0)
+            if rows.size:
+                scores[rows, j] = fuse_features(m.feature_scores[members[rows, j]], lam[j])
+        return scores, members >= 0
+
+    def _estimate_from(
+        self,
+        items: list[RobotMeasurement],
+        regions: Association,
+        region: int,
+        robots: npt.NDArray[np.bool_],
+    ) -> FloatArray:
+        indices = np.flatnonzero(robots)
+        points = np.stack([items[j].ground_xy[regions.members[region, j]] for j in indices])
+        weights = self._w[indices]
+        if weights.sum() <= 0.0:
+            weights = np.ones_like(weights)
+        return (weights[:, None] * points).sum(axis=0) / weights.sum()
+
+    def step(self, measurements: Sequence[RobotMeasurement]) -> FusionOutput:
+        """Run one time step of Algorithm 1.
+
+        Args:
+            measurements: One :class:`RobotMeasurement` per robot, in robot order.
+
+        Returns:
+            The team decision, weights and per-region results.
+
+        Raises:
+            ValueError: If the measurements do not match the configuration.
+        """
+        items = self._check(measurements)
+        priorities = []
+        for j, m in enumerate(items):
+            priority = np.atleast_1d(fuse_features(m.feature_scores, self._lam[j])).copy()
+            if m.tracked_index is not None:
+                priority[m.tracked_index] = np.inf
+            priorities.append(priority)
+        regions = associate(
+            [m.ground_xy for m in items], self._config.association_radius_m, priorities
+        )
+        if self._flag == 0:
+            return self._search(items, regions)
+        return self._track(items, regions)
+
+    def _output(
+        self,
+        items: list[RobotMeasurement],
+        regions: Association,
+        region_votes: FloatArray,
+        region: int = -1,
+        vote: float = 0.0,
+        fused: FloatArray | None = None,
+        start: npt.NDArray[np.bool_] | None = None,
+    ) -> FusionOutput:
+        num_robots = self._config.num_robots
+        if region >= 0:
+            box_index = regions.members[region].copy()
+        else:
+            box_index = np.full(num_robots, -1, dtype=np.int64)
+        return FusionOutput(
+            flag=self._flag,
+            decision=region >= 0,
+            V=float(vote),
+            target_region=int(region),
+            estimate_xy=None if self._estimate is None else _readonly(self._estimate),
+            omega=self.omega,
+            voting_weights=_readonly(self._w),
+            feature_weights=_readonly(self._lam),
+            fused_scores=_readonly(np.zeros(num_robots) if fused is None else fused),
+            region_centres=_readonly(regions.centres),
+            region_votes=_readonly(region_votes),
+            region_members=_readonly(regions.members, np.int64),
+            target_box_index=_readonly(box_index, np.int64),
+            start_tracking=tuple(
+                bool(s) for s in (np.zeros(num_robots, bool) if start is None else start)
+            ),
+        )
+
+    def _search(self, items: list[RobotMeasurement], regions: Association) -> FusionOutput:
+        # Algorithm 1, lines 4-15.
+        cfg = self._config
+        self.reset()
+        sees = np.array([bool(np.isfinite(m.ground_xy).all(axis=1).any()) for m in items])
+        omega = self._allowed & sees
+        self._omega = omega.copy()
+        scores, present = self._region_scores(items, regions, self._lam)
+        voters = present & omega[None, :]
+        votes = np.atleast_1d(team_vote(scores, self._w[None, :] * voters))
+        eligible = np.flatnonzero(voters.any(axis=1))
+        if eligible.size == 0:
+            return self._output(items, regions, votes)
+        best = int(eligible[np.argmax(votes[eligible])])
+        if votes[best] < cfg.sigma:
+            return self._output(items, regions, votes)
+        trackers = omega & present[best] & (scores[best] >= 0.0)
+        if not trackers.any():
+            return self._output(items, regions, votes)
+        self._flag = 1
+        self._omega = trackers
+        self._estimate = self._estimate_from(items, regions, best, trackers)
+        return self._output(
+            items, regions, votes, best, votes[best], scores[best] * present[best], trackers
+        )
+
+    def _track(self, items: list[RobotMeasurement], regions: Association) -> FusionOutput:
+        # Algorithm 1, lines 16-34.
+        cfg = self._config
+        omega = self._omega.copy()
+        if self._estimate is None:  # flag 1 always has an estimate; guard the invariant
+            raise RuntimeError("TeamFusion is tracking without an estimate")
+        centres = regions.centres
+        distance = np.hypot(*(centres - self._estimate[None, :]).T)
+        inside = np.flatnonzero(distance <= cfg.gate_radius_m)
+        if inside.size == 0:
+            scores, present = self._region_scores(items, regions, self._lam)
+            votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
+            self.reset()
+            return self._output(items, regions, votes)
+        region = int(inside[np.argmin(distance[inside])])
+        members = regions.members[region]
+
+        for j in np.flatnonzero(omega):
+            if cfg.mode in ("adaptive", "hog", "hs"):
+                self._w[j] = voting_weight(items[j].tracking_confidence)
+            if cfg.mode in ("adaptive", "single") and members[j] >= 0:
+                feature_scores = items[j].feature_scores[members[j]]
+                previous = self._lam[j]
+                fused = fuse_features(feature_scores, previous)
+                self._lam[j] = update_feature_weights(feature_scores, fused, previous)
+
+        scores, present = self._region_scores(items, regions, self._lam)
+        votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
+        vote = float(votes[region])
+        if vote < cfg.sigma:
+            self.reset()
+            return self._output(items, regions, votes)
+
+        here = present[region]
+        stay = omega & here & (scores[region] >= 0.0)
+        self._reinitialise(omega & ~stay)
+        initial_scores, _ = self._region_scores(
+            items, regions, np.tile(self._initial_lambda, (cfg.num_robots, 1))
+        )
+        joiners = ~omega & self._allowed & here & (initial_scores[region] >= 0.0)
+        new_omega = stay | joiners
+        if not new_omega.any():
+            self.reset()
+            return self._output(items, regions, votes)
+        fused = np.where(joiners, initial_scores[region], scores[region]) * here
+        restart = joiners.copy()
+        for j in np.flatnonzero(stay):
+            restart[j] = items[j].tracked_index != int(members[j])
+        self._omega = new_omega
+        self._estimate = self._estimate_from(items, regions, region, new_omega)
+        return self._output(items, regions, votes, region, vote, fused, restart)

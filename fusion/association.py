@@ -1,0 +1,343 @@
+"""Multi-view association: image boxes -> ground-plane points -> shared world regions z.
+
+Camera model (shared with the simulator, which renders with PyBullet's
+``computeViewMatrix`` / ``computeProjectionMatrixFOV``):
+
+- Pinhole, square pixels, image ``width`` x ``height``; ``fov_deg`` is the VERTICAL field of
+  view, so the focal length in pixels is ``f = (height / 2) / tan(fov / 2)`` and the
+  principal point is ``(width / 2, height / 2)``.
+- Pixel coordinates ``(u, v)``: ``u`` grows to the right, ``v`` grows down, row 0 is the top.
+  Pixel ``(i, j)`` (row, column) covers ``[j, j+1) x [i, i+1)``; its centre is
+  ``(j + 0.5, i + 0.5)``.
+- Pose: eye ``(x, y, z)`` in world metres (z up), ``yaw_rad`` (heading in the x-y plane,
+  0 = +x, counter-clockwise positive), ``pitch_deg`` (downward tilt, positive looks down).
+  ``forward = (cos(yaw) cos(p), sin(yaw) cos(p), -sin(p))``, ``right = (sin(yaw), -cos(yaw), 0)``,
+  ``up = right x forward``. Pixel ``(u, v)`` looks along
+  ``forward + ((u - W/2) / f) right - ((v - H/2) / f) up``.
+- Depth is the distance along ``forward`` (OpenGL eye-space depth), in metres.
+
+Association (:func:`associate`) is a greedy leader clustering; its order and ties are
+documented there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "Association",
+    "CameraModel",
+    "CameraPose",
+    "associate",
+    "boxes_to_ground",
+    "pixels_to_ground",
+    "project_points",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+# Rays closer than this to parallel with the ground plane are treated as missing it.
+_PARALLEL_EPS = 1e-12
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Pinhole intrinsics of a robot camera (see the module docstring for conventions).
+
+    Attributes:
+        width: Image width in pixels, >= 1.
+        height: Image height in pixels, >= 1.
+        fov_deg: Vertical field of view in degrees, in (0, 180).
+        near_m: Near clipping distance in metres, > 0.
+        far_m: Far clipping distance in metres, > near_m.
+    """
+
+    width: int
+    height: int
+    fov_deg: float
+    near_m: float
+    far_m: float
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if not _is_int(value) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1 (pixels), got {value!r}")
+        if not _is_real(self.fov_deg) or not 0.0 < self.fov_deg < 180.0:
+            raise ValueError(f"fov_deg must be a number in (0, 180) degrees, got {self.fov_deg!r}")
+        if not _is_real(self.near_m) or not (math.isfinite(self.near_m) and self.near_m > 0.0):
+            raise ValueError(f"near_m must be a finite number > 0 (metres), got {self.near_m!r}")
+        if not _is_real(self.far_m) or not (math.isfinite(self.far_m) and self.far_m > self.near_m):
+            raise ValueError(
+                f"far_m must be a finite number > near_m={self.near_m!r} (metres), "
+                f"got {self.far_m!r}"
+            )
+
+    @property
+    def focal_px(self) -> float:
+        """Focal length in pixels, ``(height / 2) / tan(fov_deg / 2)``."""
+        return (self.height / 2.0) / math.tan(math.radians(self.fov_deg) / 2.0)
+
+    @property
+    def principal_point(self) -> tuple[float, float]:
+        """Principal point ``(width / 2, height / 2)`` in pixels."""
+        return (self.width / 2.0, self.height / 2.0)
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Camera extrinsics (see the module docstring for conventions).
+
+    Attributes:
+        eye_xyz: Camera centre in world metres (z up), three finite numbers.
+        yaw_rad: Heading in the world x-y plane (0 = +x, counter-clockwise positive).
+        pitch_deg: Downward tilt in degrees, in [-90, 90] (positive looks down).
+    """
+
+    eye_xyz: tuple[float, float, float]
+    yaw_rad: float
+    pitch_deg: float
+    _basis: FloatArray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        eye = np.asarray(self.eye_xyz, dtype=np.float64)
+        if eye.shape != (3,) or not np.isfinite(eye).all():
+            raise ValueError(f"eye_xyz must be three finite numbers (metres), got {self.eye_xyz!r}")
+        if not _is_real(self.yaw_rad) or not math.isfinite(self.yaw_rad):
+            raise ValueError(f"yaw_rad must be a finite number (radians), got {self.yaw_rad!r}")
+        if not _is_real(self.pitch_deg) or not -90.0 <= self.pitch_deg <= 90.0:
+            raise ValueError(
+                f"pitch_deg must be a number in [-90, 90] degrees, got {self.pitch_deg!r}"
+            )
+        object.__setattr__(self, "eye_xyz", tuple(float(c) for c in eye))
+        yaw, pitch = float(self.yaw_rad), math.radians(self.pitch_deg)
+        forward = np.array(
+            [math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch), -math.sin(pitch)]
+        )
+        right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
+        up = np.cross(right, forward)
+        basis = np.stack([right, up, forward])
+        basis.setflags(write=False)
+        object.__setattr__(self, "_basis", basis)
+
+    @property
+    def eye(self) -> FloatArray:
+        """Camera centre as a (3,) array."""
+        return np.array(self.eye_xyz, dtype=np.float64)
+
+    @property
+    def basis(self) -> FloatArray:
+        """Rows ``right``, ``up``, ``forward`` (unit, orthogonal) as a read-only (3, 3) array."""
+        return self._basis
+
+
+def _points_array(value: npt.ArrayLike, name: str, columns: int) -> FloatArray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != columns:
+        raise ValueError(f"{name} must have shape (N, {columns}), got shape {array.shape}")
+    return array
+
+
+def project_points(
+    world_xyz: npt.ArrayLike, model: CameraModel, pose: CameraPose
+) -> tuple[FloatArray, FloatArray]:
+    """Project world points to pixels with the shared pinhole model.
+
+    Args:
+        world_xyz: World points in metres, shape (N, 3).
+        model: Camera intrinsics.
+        pose: Camera extrinsics.
+
+    Returns:
+        ``(uv, depth)``: pixel coordinates (N, 2) and depth along ``forward`` (N,) in metres.
+        Rows of points not in front of the camera (``depth <= 0``) have NaN pixels.
+        Points outside the image or the near/far range are still projected.
+    """
+    points = _points_array(world_xyz, "world_xyz", 3)
+    camera = (points - pose.eye) @ pose.basis.T  # columns: right, up, forward
+    depth = camera[:, 2]
+    f = model.focal_px
+    cx, cy = model.principal_point
+    uv = np.full((points.shape[0], 2), np.nan)
+    ahead = depth > 0.0
+    uv[ahead, 0] = cx + f * camera[ahead, 0] / depth[ahead]
+    uv[ahead, 1] = cy - f * camera[ahead, 1] / depth[ahead]
+    return uv, depth
+
+
+def pixels_to_ground(
+    uv: npt.ArrayLike, model: CameraModel, pose: CameraPose, ground_z: float = 0.0
+) -> FloatArray:
+    """Back-project pixels onto the horizontal plane ``z = ground_z``.
+
+    Args:
+        uv: Pixel coordinates ``(u, v)``, shape (N, 2).
+        model: Camera intrinsics.
+        pose: Camera extrinsics.
+        ground_z: Height of the ground plane in metres.
+
+    Returns:
+        World ``(x, y)`` of the ray-plane intersections, shape (N, 2). A row is NaN where
+        the ray does not meet the plane ahead of the camera (at or above the horizon, or
+        a non-finite pixel).
+    """
+    pixels = _points_array(uv, "uv", 2)
+    f = model.focal_px
+    cx, cy = model.principal_point
+    right, up, forward = pose.basis
+    a = (pixels[:, 0] - cx) / f
+    b = (pixels[:, 1] - cy) / f
+    rays = forward[None, :] + a[:, None] * right[None, :] - b[:, None] * up[None, :]
+    eye = pose.eye
+    out = np.full((pixels.shape[0], 2), np.nan)
+    dz = rays[:, 2]
+    hits = np.isfinite(dz) & (np.abs(dz) > _PARALLEL_EPS)
+    t = np.full(pixels.shape[0], np.nan)
+    t[hits] = (ground_z - eye[2]) / dz[hits]
+    hits &= t > 0.0
+    out[hits] = eye[None, :2] + t[hits, None] * rays[hits, :2]
+    return out
+
+
+def boxes_to_ground(
+    boxes: npt.ArrayLike, model: CameraModel, pose: CameraPose, ground_z: float = 0.0
+) -> FloatArray:
+    """Ground-contact points of image boxes: the bottom-centre ``(x + w/2, y + h)``.
+
+    Args:
+        boxes: Boxes ``(x, y, w, h)`` in pixels (top-left corner and size), shape (N, 4).
+        model: Camera intrinsics.
+        pose: Camera extrinsics.
+        ground_z: Height of the ground plane in metres.
+
+    Returns:
+        World ``(x, y)``, shape (N, 2); NaN rows as in :func:`pixels_to_ground`.
+    """
+    array = _points_array(boxes, "boxes", 4)
+    bottom_centre = np.stack([array[:, 0] + array[:, 2] / 2.0, array[:, 1] + array[:, 3]], axis=1)
+    return pixels_to_ground(bottom_centre, model, pose, ground_z)
+
+
+@dataclass(frozen=True, eq=False)
+class Association:
+    """World regions found by :func:`associate`.
+
+    Attributes:
+        centres: Region centres (M, 2), the mean ground point of each region's members.
+        members: (M, J) candidate index of robot j in region m, -1 if it has none there.
+    """
+
+    centres: FloatArray
+    members: IntArray
+
+    @property
+    def num_regions(self) -> int:
+        """Number of regions M."""
+        return int(self.centres.shape[0])
+
+
+def associate(
+    robot_points: Sequence[npt.ArrayLike],
+    radius_m: float,
+    priorities: Sequence[npt.ArrayLike] | None = None,
+) -> Association:
+    """Cluster every robot's ground points into world regions, one candidate per robot each.
+
+    Greedy and deterministic. Candidates are visited by priority (highest first), then
+    robot index, then candidate index (ascending). Each one joins the nearest existing
+    region that has no candidate of its robot yet and whose current centre is within
+    ``radius_m`` (distance ties: lowest region index); otherwise it starts a new region.
+    A region's centre is the mean of its members' points, updated as they join. So when
+    two candidates of one robot fall together, the higher-priority one keeps the region
+    and the other starts or joins another one. Regions are numbered in creation order.
+    Rows with a non-finite coordinate are ignored (never members).
+
+    Args:
+        robot_points: For each robot j, its candidates' ground points, shape (N_j, 2).
+        radius_m: Join radius in metres, finite and >= 0.
+        priorities: For each robot j, one priority per candidate, shape (N_j,), not NaN
+            (``+-inf`` allowed). None gives all candidates the same priority.
+
+    Returns:
+        The regions' centres and membership table.
+
+    Raises:
+        ValueError: On bad shapes, a bad ``radius_m`` or a NaN priority.
+    """
+    if not _is_real(radius_m) or not (math.isfinite(radius_m) and radius_m >= 0.0):
+        raise ValueError(f"radius_m must be a finite number >= 0 (metres), got {radius_m!r}")
+    points = [_points_array(p, f"robot_points[{j}]", 2) for j, p in enumerate(robot_points)]
+    num_robots = len(points)
+    if priorities is None:
+        prios = [np.zeros(p.shape[0]) for p in points]
+    else:
+        if len(priorities) != num_robots:
+            raise ValueError(
+                f"priorities must have one array per robot ({num_robots}), got {len(priorities)}"
+            )
+        prios = []
+        for j, (p, pr) in enumerate(zip(points, priorities, strict=True)):
+            array = np.asarray(pr, dtype=np.float64)
+            if array.shape != (p.shape[0],):
+                raise ValueError(
+                    f"priorities[{j}] must have shape ({p.shape[0]},), got {array.shape}"
+                )
+            if np.isnan(array).any():
+                raise ValueError(f"priorities[{j}] must not contain NaN, got {array!r}")
+            prios.append(array)
+
+    order = [
+        (-float(prios[j][i]), j, i)
+        for j, p in enumerate(points)
+        for i in range(p.shape[0])
+        if np.isfinite(p[i]).all()
+    ]
+    order.sort()
+
+    sums: list[FloatArray] = []
+    counts: list[int] = []
+    rows: list[list[int]] = []
+    for _, j, i in order:
+        point = points[j][i]
+        best, best_distance = -1, math.inf
+        for m, row in enumerate(rows):
+            if row[j] != -1:
+                continue
+            distance = float(np.hypot(*(sums[m] / counts[m] - point)))
+            if distance <= radius_m and distance < best_distance:
+                best, best_distance = m, distance
+        if best == -1:
+            sums.append(point.copy())
+            counts.append(1)
+            rows.append([-1] * num_robots)
+            best = len(rows) - 1
+        else:
+            sums[best] = sums[best] + point
+            counts[best] += 1
+        rows[best][j] = i
+
+    if rows:
+        centres = np.stack([s / c for s, c in zip(sums, counts, strict=True)])
+        members = np.array(rows, dtype=np.int64)
+    else:
+        centres = np.zeros((0, 2))
+        members = np.zeros((0, num_robots), dtype=np.int64)
+    centres.setflags(write=False)
+    members.setflags(write=False)
+    return Association(centres=centres, members=members)

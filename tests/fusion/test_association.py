@@ -1,0 +1,279 @@
+"""Camera geometry (hand-computed, round trips, PyBullet's matrices) and region association."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fusion import (
+    CameraModel,
+    CameraPose,
+    associate,
+    boxes_to_ground,
+    pixels_to_ground,
+    project_points,
+)
+
+# Non-square on purpose, so a swapped width/height shows.
+MODEL = CameraModel(width=160, height=120, fov_deg=60.0, near_m=0.05, far_m=30.0)
+
+
+# ---------------------------------------------------------------- camera model
+
+
+def test_camera_model_intrinsics():
+    assert MODEL.focal_px == pytest.approx(60.0 / math.tan(math.radians(30.0)), abs=1e-12)
+    assert MODEL.principal_point == (80.0, 60.0)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [
+        ("width", 0),
+        ("width", 64.0),
+        ("height", -3),
+        ("fov_deg", 0.0),
+        ("fov_deg", 180.0),
+        ("near_m", 0.0),
+        ("far_m", 0.01),
+        ("far_m", math.inf),
+    ],
+)
+def test_camera_model_rejects_bad_fields(field, value):
+    kwargs = {"width": 160, "height": 120, "fov_deg": 60.0, "near_m": 0.05, "far_m": 30.0}
+    kwargs[field] = value
+    with pytest.raises(ValueError, match=field) as info:
+        CameraModel(**kwargs)
+    assert repr(value) in str(info.value)
+
+
+def test_camera_pose_rejects_bad_fields():
+    with pytest.raises(ValueError, match="eye_xyz"):
+        CameraPose((0.0, 1.0), 0.0, 10.0)
+    with pytest.raises(ValueError, match="yaw_rad"):
+        CameraPose((0.0, 0.0, 1.0), math.nan, 10.0)
+    with pytest.raises(ValueError, match="pitch_deg"):
+        CameraPose((0.0, 0.0, 1.0), 0.0, 91.0)
+
+
+def test_camera_basis_is_orthonormal_and_right_handed():
+    pose = CameraPose((0.3, -1.0, 0.4), 2.1, 17.0)
+    right, up, forward = pose.basis
+    np.testing.assert_allclose(pose.basis @ pose.basis.T, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(np.cross(right, forward), up, atol=1e-12)
+    assert up[2] > 0.0
+
+
+# ---------------------------------------------------------------- hand-computed cases
+
+
+@pytest.mark.parametrize(
+    ("eye", "yaw", "expected"),
+    [
+        ((0.0, 0.0, 1.0), 0.0, (1.0, 0.0)),
+        ((0.0, 0.0, 1.0), math.pi / 2, (0.0, 1.0)),
+        ((2.0, 3.0, 1.0), math.pi, (1.0, 3.0)),
+    ],
+)
+def test_image_centre_hits_ground_one_metre_ahead_at_45_deg(eye, yaw, expected):
+    pose = CameraPose(eye, yaw, 45.0)
+    ground = pixels_to_ground([MODEL.principal_point], MODEL, pose)
+    np.testing.assert_allclose(ground[0], expected, atol=1e-12)
+
+
+def test_project_hand_computed_pixel_centre():
+    # fov 90 on a 4 x 2 image: f = 1 px, principal point (2, 1). Camera at 1 m looking
+    # along +x: right = -y, up = +z. The point (2, -1, 0) is 1 m right, 1 m below, 2 m
+    # deep: u = 2 + 1/2, v = 1 + 1/2, the centre of pixel (row 1, column 2).
+    model = CameraModel(width=4, height=2, fov_deg=90.0, near_m=0.1, far_m=10.0)
+    pose = CameraPose((0.0, 0.0, 1.0), 0.0, 0.0)
+    uv, depth = project_points([[2.0, -1.0, 0.0]], model, pose)
+    np.testing.assert_allclose(uv, [[2.5, 1.5]], atol=1e-12)
+    np.testing.assert_allclose(depth, [2.0], atol=1e-12)
+
+
+def test_pixels_to_ground_hand_computed_and_horizon():
+    model = CameraModel(width=4, height=2, fov_deg=90.0, near_m=0.1, far_m=10.0)
+    pose = CameraPose((0.0, 0.0, 1.0), 0.0, 0.0)
+    # Bottom image edge (v = 2) looks 45 deg down: ground at 1 m. The horizon row (v = 1)
+    # and rows above it never meet the ground; a NaN pixel gives a NaN row.
+    ground = pixels_to_ground(
+        [[2.0, 2.0], [4.0, 2.0], [2.0, 1.0], [2.0, 0.5], [np.nan, 1.5]], model, pose
+    )
+    np.testing.assert_allclose(ground[0], [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(ground[1], [1.0, -2.0], atol=1e-12)  # u = 4: 2 f to the right
+    assert np.isnan(ground[2:]).all()
+
+
+def test_ground_plane_height_and_camera_below_it():
+    pose = CameraPose((0.0, 0.0, 1.5), 0.0, 45.0)
+    ground = pixels_to_ground([MODEL.principal_point], MODEL, pose, ground_z=0.5)
+    np.testing.assert_allclose(ground[0], [1.0, 0.0], atol=1e-12)
+    high = pixels_to_ground([MODEL.principal_point], MODEL, pose, ground_z=2.0)
+    assert np.isnan(high).all()  # the plane is above the eye and the ray goes down
+
+
+def test_points_behind_camera_have_nan_pixels():
+    pose = CameraPose((0.0, 0.0, 1.0), 0.0, 0.0)
+    uv, depth = project_points([[-1.0, 0.0, 1.0], [1.0, 0.0, 1.0]], MODEL, pose)
+    assert np.isnan(uv[0]).all() and depth[0] == pytest.approx(-1.0)
+    np.testing.assert_allclose(uv[1], MODEL.principal_point, atol=1e-12)
+
+
+def test_boxes_to_ground_uses_bottom_centre():
+    model = CameraModel(width=4, height=2, fov_deg=90.0, near_m=0.1, far_m=10.0)
+    pose = CameraPose((0.0, 0.0, 1.0), 0.0, 0.0)
+    boxes = np.array([[1.5, 0.0, 1.0, 2.0], [3.0, 1.0, 2.0, 1.0]])
+    expected = pixels_to_ground([[2.0, 2.0], [4.0, 2.0]], model, pose)
+    np.testing.assert_allclose(boxes_to_ground(boxes, model, pose), expected, atol=1e-12)
+    np.testing.assert_allclose(expected, [[1.0, 0.0], [1.0, -2.0]], atol=1e-12)
+
+
+# ---------------------------------------------------------------- differential tests
+
+
+def test_ground_round_trip_project_then_back_project():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        pose = CameraPose(
+            (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.2, 2.0)),
+            rng.uniform(-math.pi, math.pi),
+            rng.uniform(5.0, 60.0),
+        )
+        right, up, forward = pose.basis
+        heading = np.array([forward[0], forward[1]]) / np.hypot(forward[0], forward[1])
+        side = np.array([-heading[1], heading[0]])
+        ahead = rng.uniform(0.5, 5.0, size=30)
+        lateral = rng.uniform(-0.3, 0.3, size=30) * ahead
+        xy = np.asarray(pose.eye_xyz[:2]) + ahead[:, None] * heading + lateral[:, None] * side
+        world = np.column_stack([xy, np.zeros(30)])
+        uv, depth = project_points(world, MODEL, pose)
+        assert (depth > 0).all()
+        np.testing.assert_allclose(pixels_to_ground(uv, MODEL, pose), xy, atol=1e-9)
+
+
+def test_pixel_round_trip_back_project_then_project():
+    rng = np.random.default_rng(2)
+    pose = CameraPose((0.5, -0.2, 0.32), 0.7, 20.0)
+    uv = np.column_stack([rng.uniform(0, MODEL.width, 50), rng.uniform(70, MODEL.height, 50)])
+    ground = pixels_to_ground(uv, MODEL, pose)
+    assert np.isfinite(ground).all()
+    back, _ = project_points(np.column_stack([ground, np.zeros(50)]), MODEL, pose)
+    np.testing.assert_allclose(back, uv, atol=1e-9)
+
+
+def test_projection_matches_pybullet_matrices():
+    # The simulator renders with computeViewMatrix / computeProjectionMatrixFOV (world z up):
+    # our pinhole must put every point on the same pixel (row 0 at the top of the image).
+    pybullet = pytest.importorskip("pybullet")
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        eye = np.array([rng.uniform(-2, 2), rng.uniform(-2, 2), rng.uniform(0.2, 1.5)])
+        pose = CameraPose(tuple(eye), rng.uniform(-math.pi, math.pi), rng.uniform(-30, 60))
+        forward = pose.basis[2]
+        view = (
+            np.array(pybullet.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), [0, 0, 1]))
+            .reshape(4, 4)
+            .T
+        )
+        proj = (
+            np.array(
+                pybullet.computeProjectionMatrixFOV(
+                    MODEL.fov_deg, MODEL.width / MODEL.height, MODEL.near_m, MODEL.far_m
+                )
+            )
+            .reshape(4, 4)
+            .T
+        )
+        pixels = np.column_stack([rng.uniform(0, 160, 20), rng.uniform(0, 120, 20)])
+        depth = rng.uniform(0.5, 8.0, 20)
+        right, up, _ = pose.basis
+        a = (pixels[:, 0] - 80.0) / MODEL.focal_px
+        b = (pixels[:, 1] - 60.0) / MODEL.focal_px
+        world = eye + depth[:, None] * (forward + a[:, None] * right - b[:, None] * up)
+        clip = (proj @ view @ np.column_stack([world, np.ones(20)]).T).T
+        ndc = clip[:, :3] / clip[:, 3:4]
+        expected = np.column_stack(
+            [(ndc[:, 0] + 1) / 2 * MODEL.width, (1 - ndc[:, 1]) / 2 * MODEL.height]
+        )
+        uv, got_depth = project_points(world, MODEL, pose)
+        np.testing.assert_allclose(uv, expected, atol=2e-3)  # pybullet works in float32
+        np.testing.assert_allclose(uv, pixels, atol=1e-9)
+        np.testing.assert_allclose(
+            got_depth, -(view @ np.column_stack([world, np.ones(20)]).T)[2], rtol=1e-5
+        )
+
+
+# ---------------------------------------------------------------- association
+
+
+def test_associate_merges_nearby_points_of_different_robots():
+    result = associate([[[0.0, 0.0], [3.0, 3.0]], [[0.2, 0.0]]], radius_m=0.5)
+    np.testing.assert_array_equal(result.members, [[0, 0], [1, -1]])
+    np.testing.assert_allclose(result.centres, [[0.1, 0.0], [3.0, 3.0]], atol=1e-12)
+    assert result.num_regions == 2
+
+
+def test_associate_one_candidate_per_robot_higher_priority_kept():
+    # Robot 0 sees two candidates 0.1 m apart. Order: r0c1 (0.9) seeds region 0, r1c0 (0.5)
+    # joins it, r0c0 (0.2) cannot (robot 0 is there already) and starts region 1.
+    points = [[[0.0, 0.0], [0.1, 0.0]], [[0.05, 0.0]]]
+    result = associate(points, radius_m=0.5, priorities=[[0.2, 0.9], [0.5]])
+    np.testing.assert_array_equal(result.members, [[1, 0], [0, -1]])
+    np.testing.assert_allclose(result.centres, [[0.075, 0.0], [0.0, 0.0]], atol=1e-12)
+
+
+def test_associate_ignores_nan_rows():
+    points = [[[np.nan, np.nan], [1.0, 1.0]], [[np.nan, 0.0]], [[1.1, 1.0], [np.inf, 0.0]]]
+    result = associate(points, radius_m=0.5)
+    np.testing.assert_array_equal(result.members, [[1, -1, 0]])
+    np.testing.assert_allclose(result.centres, [[1.05, 1.0]], atol=1e-12)
+
+
+def test_associate_order_without_priorities_is_robot_then_candidate():
+    result = associate([[[5.0, 0.0]], [[0.0, 0.0], [9.0, 0.0]]], radius_m=0.5)
+    np.testing.assert_allclose(result.centres, [[5.0, 0.0], [0.0, 0.0], [9.0, 0.0]])
+    np.testing.assert_array_equal(result.members, [[0, -1], [-1, 0], [-1, 1]])
+
+
+def test_associate_distance_tie_goes_to_lowest_region():
+    result = associate(
+        [[[0.0, 0.0]], [[1.0, 0.0]], [[0.5, 0.0]]], radius_m=0.6, priorities=[[2.0], [1.0], [0.0]]
+    )
+    # Robots 0 and 1 are 1 m apart (two regions); robot 2 is 0.5 m from both.
+    np.testing.assert_array_equal(result.members, [[0, -1, 0], [-1, 0, -1]])
+
+
+def test_associate_invariants_on_random_scenes():
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        points = []
+        for _ in range(3):
+            p = rng.uniform(0, 3, size=(rng.integers(0, 6), 2))
+            p[rng.random(len(p)) < 0.2] = np.nan
+            points.append(p)
+        priorities = [rng.normal(size=len(p)) for p in points]
+        result = associate(points, radius_m=0.7, priorities=priorities)
+        again = associate(points, radius_m=0.7, priorities=priorities)
+        np.testing.assert_array_equal(result.members, again.members)
+        assert result.members.shape == (result.num_regions, 3)
+        assert ((result.members >= 0).sum(axis=1) >= 1).all()
+        for j, p in enumerate(points):
+            column = result.members[:, j]
+            used = np.sort(column[column >= 0])
+            finite = np.flatnonzero(np.isfinite(p).all(axis=1))
+            np.testing.assert_array_equal(used, finite)  # each finite once, NaN never
+        for m in range(result.num_regions):
+            rows = [points[j][i] for j, i in enumerate(result.members[m]) if i >= 0]
+            np.testing.assert_allclose(result.centres[m], np.mean(rows, axis=0), atol=1e-12)
+
+
+def test_associate_empty_and_validation():
+    empty = associate([np.zeros((0, 2)), np.zeros((0, 2))], radius_m=0.5)
+    assert empty.centres.shape == (0, 2) and empty.members.shape == (0, 2)
+    with pytest.raises(ValueError, match="radius_m"):
+        associate([[[0.0, 0.0]]], radius_m=-1.0)
+    with pytest.raises(ValueError, match="priorities"):
+        associate([[[0.0, 0.0]]], radius_m=1.0, priorities=[[np.nan]])
+    with pytest.raises(ValueError, match=r"robot_points\[0\]"):
+        associate([[0.0, 0.0, 0.0]], radius_m=1.0)
