@@ -1,0 +1,181 @@
+"""Environment configuration: one frozen, validated dataclass.
+
+Every field carries its unit in its name. Invalid values raise ``ValueError`` naming the
+field, the bad value and what is allowed; unknown override keys are rejected, never ignored.
+Scenario presets (``envs.scenarios``) are built from this class with keyword overrides.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+REWARD_MODES = ("visibility", "confidence")
+LIGHT_MODES = ("fixed", "per_episode", "per_camera")
+LAYOUTS = ("random", "paper")
+FUSION_MODES = ("adaptive", "fixed", "single", "hog", "hs")
+
+
+def _check_range(name: str, value: Any, low: float, high: float, *, integer: bool = False,
+                 low_open: bool = False) -> None:
+    """Raise a ValueError naming ``name`` unless ``low <= value <= high`` (finite)."""
+    kind = "an integer" if integer else "a number"
+    if integer:
+        ok_type = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not ok_type or (not integer and not math.isfinite(value)):
+        raise ValueError(f"{name} must be {kind} in [{low}, {high}], got {value!r}")
+    below = value <= low if low_open else value < low
+    if below or value > high:
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+
+
+def _check_interval(name: str, value: Any, low: float, high: float) -> None:
+    """A (min, max) pair with low <= min <= max <= high."""
+    if (not isinstance(value, tuple) or len(value) != 2
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ValueError(f"{name} must be a (min, max) tuple of numbers, got {value!r}")
+    lo, hi = value
+    if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi <= high):
+        raise ValueError(f"{name} must satisfy {low} <= min <= max <= {high}, got {value!r}")
+
+
+def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
+
+
+def _check_rgb(name: str, value: Any) -> None:
+    if (not isinstance(value, tuple) or len(value) != 3
+            or not all(isinstance(v, (int, float)) and 0.0 <= v <= 1.0 for v in value)):
+        raise ValueError(f"{name} must be an (r, g, b) tuple with values in [0, 1], got {value!r}")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """All parameters of the world, the robots, the cameras, perception wiring and the reward.
+
+    Distances in metres, angles in degrees unless the name says ``rad``, time in seconds.
+    """
+
+    scenario: str = "custom"
+    layout: str = "random"
+    max_cycles: int = 200
+    dt_s: float = 0.1
+
+    # Arena (centred on the origin; walls on its border).
+    arena_x_m: float = 8.0
+    arena_y_m: float = 6.0
+    wall_height_m: float = 0.6
+
+    # Robots (unicycle kinematics).
+    robot_radius_m: float = 0.15
+    max_speed_mps: float = 0.6
+    max_turn_rate_radps: float = 1.5
+
+    # Forward camera on each robot. fov_deg is the vertical field of view.
+    image_width: int = 128
+    image_height: int = 96
+    fov_deg: float = 60.0
+    near_m: float = 0.05
+    far_m: float = 12.0
+    camera_mount_height_m: float = 0.32
+    camera_mount_forward_m: float = 0.2
+    camera_pitch_deg: float = 8.0
+
+    # Target car.
+    target_speed_mps: float = 0.25
+    target_colour_rgb: tuple[float, float, float] = (0.85, 0.12, 0.10)
+
+    # Look-alikes: same shape other colour, same colour other shape, same shape nearby hue.
+    num_shape_twins: int = 0
+    num_colour_twins: int = 0
+    num_near_twins: int = 0
+    num_moving_lookalikes: int = 0
+    near_twin_hue_offset_deg: float = 22.0
+    lookalike_speed_mps: float = 0.2
+
+    # Occluders.
+    num_boxes: int = 0
+    num_pillars: int = 0
+    num_wall_segments: int = 0
+
+    # Light (TinyRenderer): fixed, drawn once per episode, or drawn per episode and camera.
+    light_mode: str = "fixed"
+    light_ambient_range: tuple[float, float] = (0.35, 0.85)
+    light_diffuse_range: tuple[float, float] = (0.2, 0.7)
+    light_specular_range: tuple[float, float] = (0.0, 0.4)
+    light_tint_max: float = 0.35
+    light_elevation_range_deg: tuple[float, float] = (20.0, 85.0)
+
+    # Reward.
+    reward_mode: str = "visibility"
+    collision_penalty: float = 0.1
+
+    # Fusion (Algorithm 1).
+    fusion_mode: str = "adaptive"
+    sigma: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scenario, str):
+            raise ValueError(f"scenario must be a string, got {self.scenario!r}")
+        _check_choice("layout", self.layout, LAYOUTS)
+        _check_range("max_cycles", self.max_cycles, 1, 1_000_000, integer=True)
+        _check_range("dt_s", self.dt_s, 0.0, 1.0, low_open=True)
+        _check_range("arena_x_m", self.arena_x_m, 3.0, 50.0)
+        _check_range("arena_y_m", self.arena_y_m, 3.0, 50.0)
+        _check_range("wall_height_m", self.wall_height_m, 0.1, 5.0)
+        _check_range("robot_radius_m", self.robot_radius_m, 0.05, 0.5)
+        _check_range("max_speed_mps", self.max_speed_mps, 0.0, 5.0, low_open=True)
+        _check_range("max_turn_rate_radps", self.max_turn_rate_radps, 0.0, 10.0, low_open=True)
+        _check_range("image_width", self.image_width, 16, 1024, integer=True)
+        _check_range("image_height", self.image_height, 16, 1024, integer=True)
+        _check_range("fov_deg", self.fov_deg, 0.0, 150.0, low_open=True)
+        _check_range("near_m", self.near_m, 0.0, 1.0, low_open=True)
+        _check_range("far_m", self.far_m, self.near_m, 500.0, low_open=True)
+        _check_range("camera_mount_height_m", self.camera_mount_height_m, 0.05, 2.0)
+        # The eye must sit outside the robot's own body (TinyRenderer can hang otherwise).
+        _check_range("camera_mount_forward_m", self.camera_mount_forward_m,
+                     self.robot_radius_m, 2.0, low_open=True)
+        _check_range("camera_pitch_deg", self.camera_pitch_deg, -45.0, 80.0)
+        _check_range("target_speed_mps", self.target_speed_mps, 0.0, 3.0)
+        _check_rgb("target_colour_rgb", self.target_colour_rgb)
+        for name in ("num_shape_twins", "num_colour_twins", "num_near_twins", "num_boxes",
+                     "num_pillars", "num_wall_segments"):
+            _check_range(name, getattr(self, name), 0, 12, integer=True)
+        n_lookalikes = self.num_shape_twins + self.num_colour_twins + self.num_near_twins
+        _check_range("num_moving_lookalikes", self.num_moving_lookalikes, 0, n_lookalikes,
+                     integer=True)
+        _check_range("near_twin_hue_offset_deg", self.near_twin_hue_offset_deg, 3.0, 90.0)
+        _check_range("lookalike_speed_mps", self.lookalike_speed_mps, 0.0, 3.0)
+        _check_choice("light_mode", self.light_mode, LIGHT_MODES)
+        _check_interval("light_ambient_range", self.light_ambient_range, 0.0, 1.0)
+        _check_interval("light_diffuse_range", self.light_diffuse_range, 0.0, 1.0)
+        _check_interval("light_specular_range", self.light_specular_range, 0.0, 1.0)
+        _check_range("light_tint_max", self.light_tint_max, 0.0, 0.9)
+        _check_interval("light_elevation_range_deg", self.light_elevation_range_deg, 0.0, 90.0)
+        _check_choice("reward_mode", self.reward_mode, REWARD_MODES)
+        _check_range("collision_penalty", self.collision_penalty, 0.0, 100.0)
+        _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
+        _check_range("sigma", self.sigma, 0.0, 100.0)
+
+    @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls) )
+
+    def replace(self, **overrides: Any) -> EnvConfig:
+        """A copy with ``overrides`` applied; unknown keys raise ``ValueError``."""
+        allowed = self.field_names()
+        unknown = sorted(k for k in overrides if k not in allowed)
+        if unknown:
+            raise ValueError(
+                f"unknown option(s) {unknown}; allowed options are: {', '.join(allowed)}")
+        return dataclasses.replace(self, **overrides)
+
+    @property
+    def num_lookalikes(self) -> int:
+        return self.num_shape_twins + self.num_colour_twins + self.num_near_twins

@@ -1,0 +1,130 @@
+"""Planar geometry for kinematics and collisions (pure numpy, no simulator).
+
+The world is checked in 2-D: every static obstacle is an oriented rectangle or a circle in
+the ground plane, every moving body (robot, target, look-alike) a circle of its bounding
+radius. Collision checks are exact for these shapes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Static obstacles: ``rects`` rows (cx, cy, half_x, half_y, yaw_rad); ``circles`` rows
+    (cx, cy, radius)."""
+
+    rects: np.ndarray
+    circles: np.ndarray
+
+    @staticmethod
+    def empty() -> Obstacles:
+        return Obstacles(np.zeros((0, 5)), np.zeros((0, 3)))
+
+
+def circle_rect_distance(px: float, py: float, rects: np.ndarray) -> np.ndarray:
+    """Distance from point (px, py) to each oriented rectangle (0 inside)."""
+    if len(rects) == 0:
+        return np.zeros(0)
+    dx = px - rects[:, 0]
+    dy = py - rects[:, 1]
+    c = np.cos(rects[:, 4])
+    s = np.sin(rects[:, 4])
+    # Point in each rectangle's own frame.
+    lx = np.abs(c * dx + s * dy) - rects[:, 2]
+    ly = np.abs(-s * dx + c * dy) - rects[:, 3]
+    return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
+
+
+def circle_collides(px: float, py: float, radius: float, obstacles: Obstacles,
+                    others: np.ndarray | None = None) -> bool:
+    """Whether a circle at (px, py) overlaps any obstacle or any circle in ``others``
+    (rows (x, y, radius))."""
+    if len(obstacles.rects) and np.any(circle_rect_distance(px, py, obstacles.rects) < radius):
+        return True
+    if len(obstacles.circles):
+        d = np.hypot(px - obstacles.circles[:, 0], py - obstacles.circles[:, 1])
+        if np.any(d < radius + obstacles.circles[:, 2]):
+            return True
+    if others is not None and len(others):
+        d = np.hypot(px - others[:, 0], py - others[:, 1])
+        if np.any(d < radius + others[:, 2]):
+            return True
+    return False
+
+
+def unicycle_step(x: float, y: float, yaw: float, speed_mps: float, turn_radps: float,
+                  dt_s: float) -> tuple[float, float, float]:
+    """One step of unicycle kinematics, integrated exactly (arc of constant curvature).
+
+    Straight motion moves ``speed * dt`` along the heading; with turning, the robot follows
+    the arc of radius ``speed / turn``. The returned yaw is wrapped to [-pi, pi).
+    """
+    dyaw = turn_radps * dt_s
+    if abs(dyaw) < 1e-9:
+        nx = x + speed_mps * dt_s * np.cos(yaw)
+        ny = y + speed_mps * dt_s * np.sin(yaw)
+    else:
+        r = speed_mps / turn_radps
+        nx = x + r * (np.sin(yaw + dyaw) - np.sin(yaw))
+        ny = y - r * (np.cos(yaw + dyaw) - np.cos(yaw))
+    nyaw = (yaw + dyaw + np.pi) % (2.0 * np.pi) - np.pi
+    return float(nx), float(ny), float(nyaw)
+
+
+class Path:
+    """A polyline path followed at constant speed by arc length; closed or open.
+
+    Open paths stop at their end; closed paths wrap around.
+    """
+
+    def __init__(self, points: np.ndarray, closed: bool) -> None:
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+            raise ValueError(f"points must have shape (N>=2, 2), got {pts.shape}")
+        if closed:
+            pts = np.vstack([pts, pts[:1]])
+        seg = np.diff(pts, axis=0)
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        self.points = pts
+        self.closed = closed
+        self.cumulative = np.concatenate([[0.0], np.cumsum(seg_len)])
+        self.length = float(self.cumulative[-1])
+
+    def _wrap(self, s: float) -> float:
+        if self.closed:
+            return s % self.length
+        return min(max(s, 0.0), self.length)
+
+    def pose(self, s: float) -> tuple[float, float, float]:
+        """(x, y, heading_rad) at arc length ``s``."""
+        s = self._wrap(s)
+        i = int(np.searchsorted(self.cumulative, s, side="right") - 1)
+        i = min(max(i, 0), len(self.points) - 2)
+        seg_len = self.cumulative[i + 1] - self.cumulative[i]
+        t = 0.0 if seg_len <= 0 else (s - self.cumulative[i]) / seg_len
+        p0, p1 = self.points[i], self.points[i + 1]
+        xy = p0 + t * (p1 - p0)
+        heading = float(np.arctan2(p1[1] - p0[1], p1[0] - p0[0]))
+        return float(xy[0]), float(xy[1]), heading
+
+    def distance_to(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Distance from each point to the polyline."""
+        px = np.atleast_1d(np.asarray(px, dtype=np.float64))[:, None]
+        py = np.atleast_1d(np.asarray(py, dtype=np.float64))[:, None]
+        a = self.points[:-1]
+        b = self.points[1:]
+        ab = b - a
+        denom = np.maximum((ab**2).sum(axis=1), 1e-12)
+        t = np.clip(((px - a[:, 0]) * ab[:, 0] + (py - a[:, 1]) * ab[:, 1]) / denom, 0.0, 1.0)
+        cx = a[:, 0] + t * ab[:, 0]
+        cy = a[:, 1] + t * ab[:, 1]
+        return np.min(np.hypot(px - cx, py - cy), axis=1)
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi

@@ -1,0 +1,192 @@
+"""The simulated world: one PyBullet client (DIRECT), robots, target, look-alikes, occluders.
+
+This module is the engine; ``envs.parallel_env`` only translates between it and the
+PettingZoo API. PyBullet is used for rendering and ray queries; motion is kinematic and
+collisions are checked in 2-D (``envs.geometry``), which is exact for the primitive shapes
+used and fully deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from envs.bodies import base_height, make_box, make_object, make_robot
+from envs.camera import Camera
+from envs.config import EnvConfig
+from envs.geometry import Obstacles, circle_collides, unicycle_step
+from envs.layout import (
+    CAR_BODY_TOP_M,
+    CAR_CABIN_TOP_M,
+    CAR_HALF_LENGTH_M,
+    CAR_HALF_WIDTH_M,
+    Layout,
+    arena_walls,
+)
+from fusion import CameraPose, project_points
+
+FLOOR_RGB = (0.52, 0.52, 0.5)
+WALL_RGB = (0.78, 0.76, 0.72)
+NUM_ROBOTS = 3
+
+# Sample points inside the target car (its own frame), for the visible fraction by ray casts.
+_xs, _ys, _zs = np.meshgrid([-0.8, -0.3, 0.3, 0.8], [-0.6, 0.6], [0.45, 0.85], indexing="ij")
+TARGET_SAMPLE_POINTS = np.vstack([
+    np.stack([_xs.ravel() * CAR_HALF_LENGTH_M, _ys.ravel() * CAR_HALF_WIDTH_M,
+              _zs.ravel() * CAR_BODY_TOP_M], axis=1),
+    [[-0.04, 0.0, 0.5 * (CAR_BODY_TOP_M + CAR_CABIN_TOP_M)]],
+])
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One rendered camera frame. ``seg`` is ground truth: never an input to perception."""
+
+    rgb: np.ndarray
+    seg: np.ndarray
+    pose: CameraPose
+
+
+class World:
+    """Owns its PyBullet client; several worlds coexist in one process without interference."""
+
+    def __init__(self, cfg: EnvConfig) -> None:
+        self.cfg = cfg
+        self.client = p.connect(p.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not open a PyBullet DIRECT connection")
+        self.camera = Camera(cfg)
+        self.layout: Layout | None = None
+        self.robot_poses = np.zeros((NUM_ROBOTS, 3))
+        self.object_poses = np.zeros((0, 3))
+        self.object_arc_m = np.zeros(0)
+        self.body_ids: list[int] = []
+        self.robot_ids: list[int] = []
+        self.walls = Obstacles(arena_walls(cfg), np.zeros((0, 3)))
+        self.static = self.walls
+
+    # ----------------------------------------------------------------------------- build
+    def build(self, layout: Layout) -> None:
+        """Clear the simulation and create every body of ``layout``."""
+        c = self.client
+        p.resetSimulation(physicsClientId=c)
+        cfg = self.cfg
+        hx, hy = cfg.arena_x_m / 2, cfg.arena_y_m / 2
+        make_box(c, (hx + 0.2, hy + 0.2, 0.01), (0.0, 0.0, -0.01), FLOOR_RGB)
+        for cx, cy, half_x, half_y, yaw in arena_walls(cfg):
+            make_box(c, (half_x, half_y, cfg.wall_height_m / 2), (cx, cy, cfg.wall_height_m / 2),
+                     WALL_RGB, yaw)
+        self.layout = layout
+        self.body_ids = [make_object(c, o) for o in layout.objects]
+        self.robot_ids = [make_robot(c, cfg.robot_radius_m, *s) for s in layout.robot_starts]
+        self.robot_poses = np.array(layout.robot_starts, dtype=np.float64)
+        self.object_poses = np.array([(o.x, o.y, o.yaw) for o in layout.objects])
+        self.object_arc_m = np.array([o.path_start_m for o in layout.objects])
+        statics = layout.static_obstacles()
+        self.static = Obstacles(np.vstack([statics.rects, self.walls.rects]), statics.circles)
+        self._object_radius = np.array([o.radius_m for o in layout.objects])
+        self._moving = [i for i, o in enumerate(layout.objects) if o.path is not None]
+
+    # ---------------------------------------------------------------------------- motion
+    def _robot_circles(self, skip: int | None = None) -> np.ndarray:
+        r = self.cfg.robot_radius_m
+        rows = [(x, y, r) for j, (x, y, _) in enumerate(self.robot_poses) if j != skip]
+        return np.asarray(rows, dtype=np.float64).reshape(-1, 3)
+
+    def _object_circles(self, skip: int | None = None) -> np.ndarray:
+        keep = [i for i in range(len(self.object_poses)) if i != skip
+                and not self.layout.objects[i].is_occluder]
+        return np.column_stack([self.object_poses[keep, :2], self._object_radius[keep]])
+
+    def move_robots(self, commands: np.ndarray) -> np.ndarray:
+        """Apply normalised commands (3, 2) in [-1, 1]: (forward speed, turn rate).
+
+        Robots move in index order. A robot whose new position would overlap a wall,
+        obstacle, object or another robot keeps its position (it still turns) and reports a
+        collision. Returns the collision flags (3,) bool.
+        """
+        cfg = self.cfg
+        collided = np.zeros(NUM_ROBOTS, dtype=bool)
+        objects = self._object_circles()
+        for j in range(NUM_ROBOTS):
+            x, y, yaw = self.robot_poses[j]
+            v = float(commands[j, 0]) * cfg.max_speed_mps
+            w = float(commands[j, 1]) * cfg.max_turn_rate_radps
+            nx, ny, nyaw = unicycle_step(x, y, yaw, v, w, cfg.dt_s)
+            others = np.vstack([objects, self._robot_circles(skip=j)])
+            if (nx, ny) != (x, y) and circle_collides(nx, ny, cfg.robot_radius_m, self.static,
+                                                      others):
+                nx, ny = x, y
+                collided[j] = True
+            self.robot_poses[j] = (nx, ny, nyaw)
+            p.resetBasePositionAndOrientation(
+                self.robot_ids[j], (nx, ny, 0.0), p.getQuaternionFromEuler((0, 0, nyaw)),
+                physicsClientId=self.client)
+        return collided
+
+    def advance_objects(self) -> None:
+        """Move the target and the moving look-alikes along their paths.
+
+        An object whose next position would overlap a robot or another moving object waits.
+        """
+        robots = self._robot_circles()
+        for i in self._moving:
+            o = self.layout.objects[i]
+            s = self.object_arc_m[i] + o.speed_mps * self.cfg.dt_s
+            x, y, yaw = o.path.pose(s)
+            others = np.vstack([robots, self._object_circles(skip=i)])
+            if circle_collides(x, y, o.radius_m, Obstacles.empty(), others):
+                continue
+            self.object_arc_m[i] = s
+            self.object_poses[i] = (x, y, yaw)
+            p.resetBasePositionAndOrientation(
+                self.body_ids[i], (x, y, base_height(o)), p.getQuaternionFromEuler((0, 0, yaw)),
+                physicsClientId=self.client)
+
+    # ------------------------------------------------------------------------- sensing
+    def camera_pose(self, j: int) -> CameraPose:
+        x, y, yaw = self.robot_poses[j]
+        return self.camera.pose(x, y, yaw)
+
+    def render(self, j: int) -> CameraFrame:
+        """Render robot ``j``'s camera under its own light."""
+        pose = self.camera_pose(j)
+        rgb, seg = self.camera.render(self.client, pose, self.layout.lights[j])
+        return CameraFrame(rgb, seg, pose)
+
+    def target_sample_points(self) -> np.ndarray:
+        """World coordinates of the target's sample points (N, 3)."""
+        x, y, yaw = self.object_poses[0]
+        c, s = np.cos(yaw), np.sin(yaw)
+        pts = TARGET_SAMPLE_POINTS
+        return np.column_stack([x + c * pts[:, 0] - s * pts[:, 1],
+                                y + s * pts[:, 0] + c * pts[:, 1], pts[:, 2]])
+
+    def visible_fraction(self, j: int) -> float:
+        """Ground truth: fraction of the target's sample points inside robot ``j``'s view
+        frustum with a free line of sight (ray casts). 1 = fully visible, 0 = not seen."""
+        pose = self.camera_pose(j)
+        pts = self.target_sample_points()
+        uv, depth = project_points(pts, self.camera.model, pose)
+        in_view = ((depth > self.cfg.near_m) & (depth < self.cfg.far_m) & (uv[:, 0] >= 0)
+                   & (uv[:, 0] < self.camera.width) & (uv[:, 1] >= 0)
+                   & (uv[:, 1] < self.camera.height))
+        if not in_view.any():
+            return 0.0
+        eye = np.asarray(pose.eye_xyz, dtype=np.float64)
+        targets = pts[in_view]
+        hits = p.rayTestBatch([eye.tolist()] * len(targets), targets.tolist(),
+                              physicsClientId=self.client)
+        target_id = self.body_ids[0]
+        visible = sum(1 for h in hits if h[0] == target_id)
+        return visible / len(pts)
+
+    def close(self) -> None:
+        if self.client is not None and self.client >= 0:
+            try:
+                p.disconnect(physicsClientId=self.client)
+            except p.error:
+                pass
+            self.client = -1

@@ -1,0 +1,36 @@
+"""Small helpers shared by the env tests."""
+
+import numpy as np
+
+import envs
+
+
+def rollout(env, steps, seed, policy_seed=123):
+    """Run ``steps`` seeded random steps; return the list of (obs, rewards, infos)."""
+    rng = np.random.default_rng(policy_seed)
+    out = [env.reset(seed=seed)]
+    for _ in range(steps):
+        if not env.agents:
+            break
+        actions = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
+        obs, rew, _, _, infos = env.step(actions)
+        out.append((obs, rew, infos))
+    return out
+
+
+def same(a, b):
+    """Exact (bit-identical) equality of nested obs/reward/info structures."""
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=False))
+    if isinstance(a, np.ndarray):
+        return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    return a == b
+
+
+def zero_actions(env):
+    return {a: np.zeros(2, np.float32) for a in env.agents}
+
+
+__all__ = ["envs", "rollout", "same", "zero_actions"]

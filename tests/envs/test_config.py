@@ -1,0 +1,55 @@
+import dataclasses
+
+import pytest
+
+import envs
+from envs.config import EnvConfig
+
+
+def test_presets_exist_and_are_frozen():
+    assert set(envs.SCENARIOS) == {"clear", "lookalikes", "occlusion", "illumination", "hard",
+                                   "paper"}
+    cfg = envs.make_config("hard")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.max_cycles = 3  # type: ignore[misc]
+    hard = envs.make_config("hard")
+    assert hard.num_shape_twins > 0 and hard.num_colour_twins > 0 and hard.num_near_twins > 0
+    assert hard.num_boxes + hard.num_pillars + hard.num_wall_segments > 0
+    assert hard.light_mode == "per_camera"
+
+
+def test_overrides_apply():
+    cfg = envs.make_config("clear", max_cycles=7, image_width=64, image_height=48)
+    assert (cfg.max_cycles, cfg.image_width, cfg.image_height) == (7, 64, 48)
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    (dict(max_cycles=0), "max_cycles"),
+    (dict(image_width=0), "image_width"),
+    (dict(image_height=-5), "image_height"),
+    (dict(fov_deg=0.0), "fov_deg"),
+    (dict(fov_deg=float("nan")), "fov_deg"),
+    (dict(sigma=-0.1), "sigma"),
+    (dict(num_boxes=-1), "num_boxes"),
+    (dict(num_moving_lookalikes=2), "num_moving_lookalikes"),
+    (dict(reward_mode="score"), "reward_mode"),
+    (dict(light_mode="disco"), "light_mode"),
+    (dict(camera_mount_forward_m=0.1), "camera_mount_forward_m"),
+    (dict(max_cycles=2.5), "max_cycles"),
+    (dict(target_colour_rgb=(2.0, 0.0, 0.0)), "target_colour_rgb"),
+])
+def test_bad_values_name_field_and_value(kwargs, needle):
+    with pytest.raises(ValueError) as err:
+        EnvConfig(**kwargs)
+    message = str(err.value)
+    assert needle in message
+    assert repr(next(iter(kwargs.values()))) in message or "got" in message
+
+
+def test_unknown_scenario_and_option():
+    with pytest.raises(ValueError, match="scenario must be one of"):
+        envs.make_config("moon")
+    with pytest.raises(ValueError, match=r"unknown option\(s\) \['speed'\]"):
+        envs.make_config("clear", speed=3)
+    with pytest.raises(ValueError, match="scenario must be one of"):
+        envs.parallel_env("moon")
