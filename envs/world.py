@@ -90,12 +90,12 @@ class World:
         self._moving = [i for i, o in enumerate(layout.objects) if o.path is not None]
 
     # ---------------------------------------------------------------------------- motion
-    def _robot_circles(self, skip: int | None = None) -> np.ndarray:
+    def robot_circles(self, skip: int | None = None) -> np.ndarray:
         r = self.cfg.robot_radius_m
         rows = [(x, y, r) for j, (x, y, _) in enumerate(self.robot_poses) if j != skip]
         return np.asarray(rows, dtype=np.float64).reshape(-1, 3)
 
-    def _object_circles(self, skip: int | None = None) -> np.ndarray:
+    def object_circles(self, skip: int | None = None) -> np.ndarray:
         keep = [i for i in range(len(self.object_poses)) if i != skip
                 and not self.layout.objects[i].is_occluder]
         return np.column_stack([self.object_poses[keep, :2], self._object_radius[keep]])
@@ -109,13 +109,13 @@ class World:
         """
         cfg = self.cfg
         collided = np.zeros(NUM_ROBOTS, dtype=bool)
-        objects = self._object_circles()
+        objects = self.object_circles()
         for j in range(NUM_ROBOTS):
             x, y, yaw = self.robot_poses[j]
             v = float(commands[j, 0]) * cfg.max_speed_mps
             w = float(commands[j, 1]) * cfg.max_turn_rate_radps
             nx, ny, nyaw = unicycle_step(x, y, yaw, v, w, cfg.dt_s)
-            others = np.vstack([objects, self._robot_circles(skip=j)])
+            others = np.vstack([objects, self.robot_circles(skip=j)])
             if (nx, ny) != (x, y) and circle_collides(nx, ny, cfg.robot_radius_m, self.static,
                                                       others):
                 nx, ny = x, y
@@ -126,17 +126,24 @@ class World:
                 physicsClientId=self.client)
         return collided
 
+    def set_robot_pose(self, j: int, x: float, y: float, yaw: float) -> None:
+        """Place robot ``j`` directly (no collision check; for data generation and tests)."""
+        self.robot_poses[j] = (x, y, yaw)
+        p.resetBasePositionAndOrientation(
+            self.robot_ids[j], (x, y, 0.0), p.getQuaternionFromEuler((0, 0, yaw)),
+            physicsClientId=self.client)
+
     def advance_objects(self) -> None:
         """Move the target and the moving look-alikes along their paths.
 
         An object whose next position would overlap a robot or another moving object waits.
         """
-        robots = self._robot_circles()
+        robots = self.robot_circles()
         for i in self._moving:
             o = self.layout.objects[i]
             s = self.object_arc_m[i] + o.speed_mps * self.cfg.dt_s
             x, y, yaw = o.path.pose(s)
-            others = np.vstack([robots, self._object_circles(skip=i)])
+            others = np.vstack([robots, self.object_circles(skip=i)])
             if circle_collides(x, y, o.radius_m, Obstacles.empty(), others):
                 continue
             self.object_arc_m[i] = s

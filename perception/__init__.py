@@ -1,0 +1,71 @@
+"""Image -> numbers: appearance features, per-feature SVM scores and the KCF tracker.
+
+Everything here takes RGB ``uint8`` images ``(H, W, 3)`` and boxes ``(x, y, w, h)`` in px and
+returns numpy arrays or small frozen records; nothing imports the simulator.
+
+- ``features``: HOG (``hog_features``) and Hue-Saturation histograms (``hs_histograms``) of
+  candidate boxes, or both at once (``extract_features``).
+- ``classifier``: ``train_linear_svm`` -> ``LinearScoreModel``, whose ``score`` is the
+  calibrated signed score ``d_{j,k}(z)`` in [-1, 1] of eq (1); ``.npz`` files, no pickle.
+- ``kcf``: ``KCFTracker`` (Henriques et al. 2015) with confidence ``T_j`` in [0, 1] of eq (11).
+"""
+
+from perception.classifier import MODEL_FORMAT_VERSION, LinearScoreModel, train_linear_svm
+from perception.features import (
+    HOG_BLOCK_SIZE,
+    HOG_BLOCK_STRIDE,
+    HOG_CELL_SIZE,
+    HOG_DIM,
+    HOG_NBINS,
+    HOG_WIN_SIZE,
+    HS_DIM,
+    HS_HUE_BINS,
+    HS_HUE_RANGE,
+    HS_MIN_VALUE,
+    HS_SAT_BINS,
+    HS_SAT_RANGE,
+    extract_features,
+    feature_parameters,
+    hog_features,
+    hs_histograms,
+)
+from perception.kcf import (
+    KCF_FEATURE_TYPES,
+    MIN_BOX_SIZE_PX,
+    KCFConfig,
+    KCFTracker,
+    gaussian_correlation,
+    gaussian_target,
+    kernel_ridge_response,
+    kernel_ridge_train,
+)
+
+__all__ = [
+    "HOG_BLOCK_SIZE",
+    "HOG_BLOCK_STRIDE",
+    "HOG_CELL_SIZE",
+    "HOG_DIM",
+    "HOG_NBINS",
+    "HOG_WIN_SIZE",
+    "HS_DIM",
+    "HS_HUE_BINS",
+    "HS_HUE_RANGE",
+    "HS_MIN_VALUE",
+    "HS_SAT_BINS",
+    "HS_SAT_RANGE",
+    "KCF_FEATURE_TYPES",
+    "MIN_BOX_SIZE_PX",
+    "MODEL_FORMAT_VERSION",
+    "KCFConfig",
+    "KCFTracker",
+    "LinearScoreModel",
+    "extract_features",
+    "feature_parameters",
+    "gaussian_correlation",
+    "gaussian_target",
+    "hog_features",
+    "hs_histograms",
+    "kernel_ridge_response",
+    "kernel_ridge_train",
+    "train_linear_svm",
+]

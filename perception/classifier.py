@@ -1,0 +1,543 @@
+"""Per-feature linear SVM with a calibrated signed score ``d_{j,k}(z)`` in [-1, 1].
+
+The paper measures every feature k of a candidate region z with an SVM [15] and fuses the
+results with eq (1), ``d_j(z) = sum_k lambda_{j,k} d_{j,k}(z)``. The fusion weights of eq (15)
+use the ratio ``d_{j,k} / d_j``, so the per-feature results must be on one common scale;
+this module makes them calibrated probabilities mapped to [-1, 1]:
+
+- margin ``m = w . x + b`` of a linear SVM (scikit-learn ``LinearSVC``, squared hinge) trained
+  on standardised features; the standardisation is folded into ``w`` and ``b``, so inference
+  needs the raw features only;
+- Platt scaling (Platt 1999, with the Newton method of Lin, Lin & Weng 2007):
+  ``p = P(target | x) = sigmoid(a * m + c)`` with ``a > 0``, fitted on out-of-fold margins
+  (stratified K-fold cross-validation over the training data) with Platt's smoothed targets;
+- signed score ``s = 2 p - 1 = tanh((a * m + c) / 2)`` in [-1, 1]: ``s > 0`` is the feature's
+  vote "target", ``s < 0`` "not target", ``|s|`` its certainty.
+
+Labels: ``y`` holds either {0, 1} or {-1, 1}; 1 is the target in both cases.
+
+Model files are ``.npz`` archives of plain arrays (no pickle), see ``LinearScoreModel.save``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import types
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from perception.features import HOG_DIM, HS_DIM, feature_parameters
+
+__all__ = ["MODEL_FORMAT_VERSION", "LinearScoreModel", "train_linear_svm"]
+
+MODEL_FORMAT_VERSION: int = 1
+"""Version of the ``.npz`` layout written by ``LinearScoreModel.save``."""
+
+_NAME_LEN = 32  # fixed width of the unicode arrays in a model file
+_KNOWN_DIMS = {"hog": HOG_DIM, "hs": HS_DIM}
+_MODEL_KEYS = (
+    "format_version",
+    "feature",
+    "weights",
+    "bias",
+    "platt_a",
+    "platt_b",
+    "dim",
+    "param_names",
+    "param_values",
+)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LinearScoreModel:
+    """A trained linear scorer for one feature.
+
+    Attributes:
+        weights: ``(D,)`` float64 weights on the raw (unstandardised) feature vector.
+        bias: SVM bias, so the margin is ``m = X @ weights + bias``.
+        platt_a: Platt slope ``a > 0``.
+        platt_b: Platt offset, so ``p = sigmoid(platt_a * m + platt_b)``.
+        feature: feature name, ``"hog"`` or ``"hs"`` for the extractors of
+            ``perception.features`` (any other short name is allowed for custom features).
+        feature_params: extraction parameters as numbers (``features.feature_parameters``).
+    """
+
+    weights: NDArray[np.float64]
+    bias: float
+    platt_a: float
+    platt_b: float
+    feature: str
+    feature_params: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        weights = np.array(self.weights, dtype=np.float64)  # private copy
+        if weights.ndim != 1 or weights.size == 0:
+            raise ValueError(f"weights must be a non-empty 1-D array, got shape {weights.shape}")
+        if not np.isfinite(weights).all():
+            raise ValueError("weights must be finite")
+        weights.setflags(write=False)
+        object.__setattr__(self, "weights", weights)
+        for name in ("bias", "platt_a", "platt_b"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise ValueError(f"{name} must be a real number, got {value!r}")
+            if not math.isfinite(float(value)):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.platt_a <= 0.0:
+            raise ValueError(
+                f"platt_a must be > 0 (score increasing with the margin), got {self.platt_a!r}"
+            )
+        if not isinstance(self.feature, str) or not 0 < len(self.feature) <= _NAME_LEN:
+            raise ValueError(
+                f"feature must be a non-empty string of at most {_NAME_LEN} characters, "
+                f"got {self.feature!r}"
+            )
+        known_dim = _KNOWN_DIMS.get(self.feature)
+        if known_dim is not None and weights.size != known_dim:
+            raise ValueError(
+                f"weights has {weights.size} entries but feature {self.feature!r} "
+                f"has dimension {known_dim}"
+            )
+        params: dict[str, float] = {}
+        for key, value in dict(self.feature_params).items():
+            if not isinstance(key, str) or not 0 < len(key) <= _NAME_LEN:
+                raise ValueError(
+                    f"feature_params keys must be strings of 1-{_NAME_LEN} characters, got {key!r}"
+                )
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise ValueError(f"feature_params[{key!r}] must be a number, got {value!r}")
+            params[key] = float(value)
+        object.__setattr__(self, "feature_params", types.MappingProxyType(params))
+
+    @property
+    def dim(self) -> int:
+        """Feature dimension D."""
+        return int(self.weights.size)
+
+    def _check_x(self, x: ArrayLike) -> NDArray[Any]:
+        arr = np.asarray(x)
+        if arr.ndim != 2 or arr.shape[1] != self.dim:
+            raise ValueError(
+                f"X must have shape (N, {self.dim}) for feature {self.feature!r}, "
+                f"got shape {arr.shape}"
+            )
+        return arr
+
+    def margin(self, x: ArrayLike) -> NDArray[np.float64]:
+        """SVM margins ``X @ weights + bias`` of ``X`` ``(N, D)``, shape ``(N,)``."""
+        return self._check_x(x) @ self.weights + self.bias
+
+    def probability(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Calibrated ``P(target | x)`` of ``X`` ``(N, D)``, shape ``(N,)``."""
+        return 0.5 * (self.score(x) + 1.0)
+
+    def score(self, x: ArrayLike) -> NDArray[np.float64]:
+        """Calibrated signed scores ``d_{j,k}(z) = 2 p - 1`` in [-1, 1] of ``X`` ``(N, D)``.
+
+        One matrix-vector product plus an elementwise ``tanh``
+        (``2 sigmoid(t) - 1 = tanh(t / 2)``, which cannot overflow).
+
+        Args:
+            x: features ``(N, D)``, any real dtype.
+
+        Returns:
+            ``(N,)`` float64 scores.
+
+        Raises:
+            ValueError: if ``x`` is not ``(N, D)``.
+        """
+        t = self.margin(x)
+        t *= self.platt_a
+        t += self.platt_b
+        t *= 0.5
+        return np.tanh(t, out=t)
+
+    # ------------------------------------------------------------------ persistence
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Write the model to ``path`` as an uncompressed ``.npz`` of plain arrays.
+
+        Keys: ``format_version`` (int64 scalar), ``feature`` (``<U32`` scalar), ``weights``
+        (float64 ``(D,)``), ``bias``, ``platt_a``, ``platt_b`` (float64 scalars), ``dim``
+        (int64 scalar), ``param_names`` (``<U32`` ``(P,)``), ``param_values`` (float64
+        ``(P,)``). The file is written to a temporary name and renamed, so a crash never
+        leaves half a model behind. ``path`` is used as given (no ``.npz`` is appended).
+        """
+        path = os.fspath(path)
+        names = list(self.feature_params)
+        arrays = {
+            "format_version": np.array(MODEL_FORMAT_VERSION, dtype=np.int64),
+            "feature": np.array(self.feature, dtype=f"<U{_NAME_LEN}"),
+            "weights": self.weights,
+            "bias": np.array(self.bias, dtype=np.float64),
+            "platt_a": np.array(self.platt_a, dtype=np.float64),
+            "platt_b": np.array(self.platt_b, dtype=np.float64),
+            "dim": np.array(self.dim, dtype=np.int64),
+            "param_names": np.array(names, dtype=f"<U{_NAME_LEN}"),
+            "param_values": np.array([self.feature_params[n] for n in names], dtype=np.float64),
+        }
+        tmp = f"{path}.tmp{os.getpid()}"
+        try:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        feature: str | None = None,
+        dim: int | None = None,
+        feature_params: Mapping[str, float] | None = None,
+    ) -> LinearScoreModel:
+        """Read and validate a model written by ``save`` (never unpickles).
+
+        Args:
+            path: the ``.npz`` file.
+            feature: expected feature name, or None to accept any.
+            dim: expected feature dimension, or None (for ``"hog"``/``"hs"`` the dimension is
+                always checked against the extractor).
+            feature_params: expected extraction parameters; None means the current
+                parameters of ``perception.features`` for ``"hog"``/``"hs"`` and no check for
+                other features.
+
+        Returns:
+            The model.
+
+        Raises:
+            FileNotFoundError: ``path`` does not exist.
+            ValueError: the file is not a valid model file, or a key is missing or has a bad
+                dtype, shape or value, or the model does not match the expectations.
+        """
+        path = os.fspath(path)
+        if not os.path.exists(path):
+            raise FileNotFoundError(f"model file not found: {path!r}")
+        raw = _read_npz(path)
+        try:
+            return cls._from_arrays(raw, feature=feature, dim=dim, feature_params=feature_params)
+        except ValueError as err:
+            raise ValueError(f"model file {path!r}: {err}") from None
+
+    @classmethod
+    def _from_arrays(
+        cls,
+        raw: dict[str, NDArray[Any]],
+        *,
+        feature: str | None,
+        dim: int | None,
+        feature_params: Mapping[str, float] | None,
+    ) -> LinearScoreModel:
+        missing = [k for k in _MODEL_KEYS if k not in raw]
+        if missing:
+            raise ValueError(f"missing key(s) {missing}; a model file has keys {list(_MODEL_KEYS)}")
+        extra = sorted(set(raw) - set(_MODEL_KEYS))
+        if extra:
+            raise ValueError(
+                f"unexpected key(s) {extra}; a model file has keys {list(_MODEL_KEYS)}"
+            )
+
+        version = _scalar(raw, "format_version", "iu")
+        if version != MODEL_FORMAT_VERSION:
+            raise ValueError(f"key 'format_version' is {version}, expected {MODEL_FORMAT_VERSION}")
+        name = str(_scalar(raw, "feature", "U"))
+        if feature is not None and name != feature:
+            raise ValueError(f"key 'feature' is {name!r}, expected {feature!r}")
+
+        weights = raw["weights"]
+        if weights.dtype.kind != "f" or weights.ndim != 1 or weights.size == 0:
+            raise ValueError(
+                f"key 'weights' must be a non-empty 1-D float array, "
+                f"got dtype {weights.dtype} and shape {weights.shape}"
+            )
+        if not np.isfinite(weights).all():
+            raise ValueError("key 'weights' contains non-finite values")
+        stored_dim = _scalar(raw, "dim", "iu")
+        if stored_dim != weights.size:
+            raise ValueError(
+                f"key 'dim' is {stored_dim} but key 'weights' has {weights.size} entries"
+            )
+        expected_dims = {d for d in (dim, _KNOWN_DIMS.get(name)) if d is not None}
+        for expected in sorted(expected_dims):
+            if stored_dim != expected:
+                raise ValueError(
+                    f"key 'dim' is {stored_dim}, expected {expected} for feature {name!r}"
+                )
+
+        scalars = {}
+        for key in ("bias", "platt_a", "platt_b"):
+            value = float(_scalar(raw, key, "f"))
+            if not math.isfinite(value):
+                raise ValueError(f"key {key!r} is {value}, expected a finite number")
+            scalars[key] = value
+        if scalars["platt_a"] <= 0.0:
+            raise ValueError(f"key 'platt_a' is {scalars['platt_a']}, expected > 0")
+
+        names, values = raw["param_names"], raw["param_values"]
+        if names.dtype.kind != "U" or names.ndim != 1:
+            raise ValueError(
+                f"key 'param_names' must be a 1-D unicode array, "
+                f"got dtype {names.dtype} and shape {names.shape}"
+            )
+        if values.dtype.kind != "f" or values.shape != names.shape:
+            raise ValueError(
+                f"key 'param_values' must be a float array of shape {names.shape}, "
+                f"got dtype {values.dtype} and shape {values.shape}"
+            )
+        params = {str(n): float(v) for n, v in zip(names.tolist(), values.tolist(), strict=True)}
+        if feature_params is None and name in _KNOWN_DIMS:
+            feature_params = feature_parameters(name)
+        if feature_params is not None:
+            expected_params = {str(k): float(v) for k, v in feature_params.items()}
+            if params != expected_params:
+                diff = sorted(
+                    k
+                    for k in set(params) | set(expected_params)
+                    if params.get(k) != expected_params.get(k)
+                )
+                shown = {k: (params.get(k), expected_params.get(k)) for k in diff}
+                raise ValueError(
+                    "key 'param_names'/'param_values': feature-extraction parameters differ "
+                    f"from the expected ones (name: (stored, expected)) {shown}"
+                )
+        return cls(
+            weights=weights.astype(np.float64),
+            bias=scalars["bias"],
+            platt_a=scalars["platt_a"],
+            platt_b=scalars["platt_b"],
+            feature=name,
+            feature_params=params,
+        )
+
+
+def _read_npz(path: str) -> dict[str, NDArray[Any]]:
+    """All arrays of an ``.npz`` file, with any low-level failure turned into one ValueError."""
+    try:
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError("it holds a single .npy array, not an .npz archive")
+        with data:
+            return {key: data[key] for key in data.files}
+    # Parsing a damaged file can fail inside zipfile, zlib or numpy's format reader with
+    # many exception types; the caller only needs to know that this is not a model file.
+    except Exception as err:
+        raise ValueError(
+            f"{path!r} is not a valid model file ({type(err).__name__}: {err})"
+        ) from None
+
+
+def _scalar(raw: Mapping[str, NDArray[Any]], key: str, kinds: str) -> Any:
+    """The value of a 0-d array whose dtype kind is one of ``kinds`` ("iu", "f" or "U")."""
+    arr = raw[key]
+    if arr.shape != () or arr.dtype.kind not in kinds:
+        wanted = {"iu": "an integer", "f": "a float", "U": "a unicode string"}[kinds]
+        raise ValueError(
+            f"key {key!r} must be {wanted} scalar, got dtype {arr.dtype} and shape {arr.shape}"
+        )
+    return arr.item()
+
+
+# ---------------------------------------------------------------------- training
+
+
+def _labels_to_01(y: ArrayLike, n: int) -> NDArray[np.int64]:
+    arr = np.asarray(y)
+    if arr.shape != (n,):
+        raise ValueError(f"y must have shape ({n},) to match X, got shape {arr.shape}")
+    if arr.dtype.kind not in "iufb":
+        raise ValueError(f"y must hold numbers in {{0, 1}} or {{-1, 1}}, got dtype {arr.dtype}")
+    values = set(np.unique(arr).tolist())
+    if values <= {0, 1}:
+        out = arr.astype(np.int64)
+    elif values <= {-1, 1}:
+        out = (arr > 0).astype(np.int64)
+    else:
+        raise ValueError(
+            f"y must hold labels in {{0, 1}} or {{-1, 1}} (1 = target), got values {sorted(values)}"
+        )
+    return out
+
+
+def _fit_platt(margins: NDArray[np.float64], y01: NDArray[np.int64]) -> tuple[float, float]:
+    """Platt's sigmoid ``p = sigmoid(a m + c)`` by Newton's method with backtracking.
+
+    Minimises the cross-entropy against Platt's smoothed targets
+    ``t+ = (N+ + 1) / (N+ + 2)``, ``t- = 1 / (N- + 2)``, which keeps ``a`` finite on separable
+    data (Lin, Lin & Weng 2007, "A note on Platt's probabilistic outputs", Algorithm 1, in
+    the sign convention p = sigmoid(+a m + c)).
+    """
+    n_pos = int(y01.sum())
+    n_neg = int(y01.size - n_pos)
+    t = np.where(y01 == 1, (n_pos + 1.0) / (n_pos + 2.0), 1.0 / (n_neg + 2.0))
+    m = margins.astype(np.float64)
+
+    def loss(a: float, c: float) -> float:
+        f = a * m + c
+        # sum of -t log p - (1 - t) log(1 - p), written stably: log(1 + e^f) - t f
+        return float(np.sum(np.logaddexp(0.0, f) - t * f))
+
+    a, c = 0.0, math.log((n_pos + 1.0) / (n_neg + 1.0))
+    current = loss(a, c)
+    for _ in range(100):
+        p = 0.5 * (np.tanh(0.5 * (a * m + c)) + 1.0)
+        g = p - t
+        grad_a, grad_c = float(g @ m), float(g.sum())
+        if max(abs(grad_a), abs(grad_c)) < 1e-9:
+            break
+        h = p * (1.0 - p)
+        # a tiny ridge keeps the 2 x 2 Hessian invertible when all p saturate
+        h_aa, h_ac, h_cc = float(h @ (m * m)) + 1e-12, float(h @ m), float(h.sum()) + 1e-12
+        det = h_aa * h_cc - h_ac * h_ac
+        d_a = -(h_cc * grad_a - h_ac * grad_c) / det
+        d_c = -(h_aa * grad_c - h_ac * grad_a) / det
+        slope = grad_a * d_a + grad_c * d_c  # < 0 for a descent direction
+        step, new = 1.0, current
+        while step >= 1e-10:
+            new = loss(a + step * d_a, c + step * d_c)
+            if new <= current + 1e-4 * step * slope:
+                break
+            step *= 0.5
+        else:
+            break  # no decrease possible: at the minimum up to rounding
+        a, c = a + step * d_a, c + step * d_c
+        converged = current - new < 1e-12 * max(1.0, abs(current))
+        current = new
+        if converged:
+            break
+    return a, c
+
+
+def _fit_svm(
+    x: NDArray[np.float64], y01: NDArray[np.int64], c: float, seed: int, max_iter: int
+) -> tuple[NDArray[np.float64], float]:
+    """LinearSVC on standardised features, folded back to raw-feature weights and bias."""
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.svm import LinearSVC
+
+    mean = x.mean(axis=0)
+    scale = x.std(axis=0)
+    scale[scale < 1e-12] = 1.0  # constant feature: leave it unscaled (its weight goes to 0)
+    xs = (x - mean) / scale
+    svm = LinearSVC(C=c, loss="squared_hinge", dual="auto", random_state=seed, max_iter=max_iter)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        svm.fit(xs, y01)
+    coef = svm.coef_.ravel().astype(np.float64)
+    weights = coef / scale
+    bias = float(svm.intercept_[0]) - float(weights @ mean)
+    return weights, bias
+
+
+def train_linear_svm(
+    x: ArrayLike,
+    y: ArrayLike,
+    *,
+    seed: int,
+    C: float = 0.1,
+    feature: str | None = None,
+    feature_params: Mapping[str, float] | None = None,
+    calibration_folds: int = 3,
+    max_iter: int = 5000,
+) -> LinearScoreModel:
+    """Train one feature's linear SVM and its Platt calibration.
+
+    Steps: (1) stratified ``calibration_folds``-fold split (shuffled with ``seed``); an SVM
+    trained on the other folds gives every sample an out-of-fold margin; (2) Platt's sigmoid
+    is fitted on those margins; (3) the final SVM is trained on all samples. Each SVM is a
+    ``LinearSVC`` (squared hinge loss, L2 penalty) on features standardised with the training
+    mean and standard deviation; the standardisation is folded into the returned weights.
+
+    Args:
+        x: training features ``(N, D)``.
+        y: labels ``(N,)`` in {0, 1} or {-1, 1}; 1 is the target.
+        seed: seed of the fold split and of liblinear's coordinate order; the same seed and
+            data give the same model.
+        C: SVM regularisation (> 0; smaller is stronger regularisation).
+        feature: ``"hog"``, ``"hs"`` or a custom name; None infers ``"hog"``/``"hs"`` from D.
+        feature_params: extraction parameters to store; None takes
+            ``features.feature_parameters(feature)`` for ``"hog"``/``"hs"`` and ``{}`` otherwise.
+        calibration_folds: folds for the out-of-fold margins (>= 2); every class needs at
+            least this many samples.
+        max_iter: iteration limit of liblinear.
+
+    Returns:
+        The trained ``LinearScoreModel``.
+
+    Raises:
+        ValueError: bad shapes, labels, hyper-parameters, or a classifier that does not
+            separate the classes better than chance on held-out data.
+    """
+    from sklearn.model_selection import StratifiedKFold
+
+    xa = np.asarray(x, dtype=np.float64)
+    if xa.ndim != 2 or xa.shape[0] == 0 or xa.shape[1] == 0:
+        raise ValueError(f"X must be a non-empty 2-D array (N, D), got shape {xa.shape}")
+    if not np.isfinite(xa).all():
+        raise ValueError("X must be finite")
+    y01 = _labels_to_01(y, xa.shape[0])
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if isinstance(C, bool) or not isinstance(C, (int, float)) or not 0 < C < math.inf:
+        raise ValueError(f"C must be a finite number > 0, got {C!r}")
+    if (
+        isinstance(calibration_folds, bool)
+        or not isinstance(calibration_folds, int)
+        or calibration_folds < 2
+    ):
+        raise ValueError(f"calibration_folds must be an integer >= 2, got {calibration_folds!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or max_iter < 1:
+        raise ValueError(f"max_iter must be a positive integer, got {max_iter!r}")
+    counts = np.bincount(y01, minlength=2)
+    if counts.min() < calibration_folds:
+        raise ValueError(
+            f"y must have at least calibration_folds={calibration_folds} samples of each "
+            f"class, got {int(counts[0])} negatives and {int(counts[1])} positives"
+        )
+    dim = xa.shape[1]
+    if feature is None:
+        inferred = [name for name, d in _KNOWN_DIMS.items() if d == dim]
+        if not inferred:
+            raise ValueError(
+                f"feature=None infers the feature from D, but D={dim} is neither "
+                f"HOG_DIM={HOG_DIM} nor HS_DIM={HS_DIM}; pass feature="
+            )
+        feature = inferred[0]
+    if feature in _KNOWN_DIMS and dim != _KNOWN_DIMS[feature]:
+        raise ValueError(
+            f"X has D={dim} columns but feature {feature!r} has dimension {_KNOWN_DIMS[feature]}"
+        )
+    if feature_params is None:
+        feature_params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
+
+    seed = int(seed)
+    margins = np.empty(xa.shape[0], dtype=np.float64)
+    folds = StratifiedKFold(n_splits=calibration_folds, shuffle=True, random_state=seed)
+    for fit_idx, held_idx in folds.split(xa, y01):
+        w, b = _fit_svm(xa[fit_idx], y01[fit_idx], float(C), seed, max_iter)
+        margins[held_idx] = xa[held_idx] @ w + b
+    platt_a, platt_b = _fit_platt(margins, y01)
+    if not platt_a > 0.0:
+        raise ValueError(
+            "the SVM margins do not separate the classes on held-out data (fitted Platt "
+            f"slope a = {platt_a:.3g} <= 0); check X and y"
+        )
+    weights, bias = _fit_svm(xa, y01, float(C), seed, max_iter)
+    return LinearScoreModel(
+        weights=weights,
+        bias=bias,
+        platt_a=platt_a,
+        platt_b=platt_b,
+        feature=feature,
+        feature_params=feature_params,
+    )

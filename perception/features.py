@@ -1,0 +1,333 @@
+"""Appearance features of candidate boxes: HOG (shape) and Hue-Saturation histogram (colour).
+
+These are the two features of the paper's experiment (Sec. IV: "Each robot uses HOG [13]
+and H-S to represent the shape and color information of the target"). Every function takes
+one RGB ``uint8`` image of shape ``(H, W, 3)`` and a batch of boxes ``(N, 4)`` given as
+``(x, y, w, h)`` in pixels (x to the right, y down, top-left corner) and returns one row per
+box.
+
+Cropping: a box covers the pixels it touches, ``floor(x) .. ceil(x + w)`` by
+``floor(y) .. ceil(y + h)``, clamped to the image. A box with a non-finite value, a
+non-positive width or height, or no pixel inside the image is rejected with a
+``ValueError`` that names ``boxes`` and the offending row.
+
+HOG (Dalal & Triggs 2005, computed by ``cv2.HOGDescriptor``):
+    The crop is first widened on its shorter side (about its centre, image edges
+    replicated) to the window's aspect ratio, so a tall pillar and a long car keep their
+    silhouettes, then resized (``cv2.INTER_AREA``) to a fixed window of
+    ``HOG_WIN_SIZE = (32, 24)`` px (width, height): a 4:3 window is a compromise between a
+    car seen from the side (about 2:1) and from the front (about 1.3:1).
+    ``blockSize = (8, 8)``, ``blockStride = (4, 4)``, ``cellSize = (4, 4)``, ``nbins = 9``
+    (unsigned gradients, 0-180 deg), OpenCV's defaults otherwise (Gaussian block weighting,
+    L2-Hys block normalisation with threshold 0.2, square-root gamma correction). That is
+    8 x 6 cells, 7 x 5 overlapping blocks of 2 x 2 cells, so
+    ``HOG_DIM = 7 * 5 * 2 * 2 * 9 = 1260``. OpenCV takes the strongest gradient of the three
+    colour channels, so the RGB crop is used directly.
+    For speed all crops of one call are tiled into one strip (each with a one-pixel
+    ``BORDER_REFLECT_101`` frame, the border rule OpenCV applies at an image edge) and
+    described by one ``compute`` call; this gives exactly the per-crop descriptors.
+
+H-S histogram:
+    The image is converted to HSV once (``cv2.COLOR_RGB2HSV``: H in [0, 180), S and V in
+    [0, 256)). Each crop gets a ``HS_HUE_BINS x HS_SAT_BINS = 16 x 8`` histogram over
+    ``[0, 180) x [0, 256)`` (``cv2.calcHist``), flattened hue-major (index
+    ``hue_bin * 8 + sat_bin``) and L1-normalised. Nearly black pixels (V < ``HS_MIN_VALUE``
+    = 24) are left out through a mask, because their hue and saturation are dominated by
+    noise (a pixel (5, 0, 2) has S = 255). Nearly white pixels are kept: their saturation is
+    close to 0, which is stable and informative (grey and white surfaces fall in the first
+    saturation bin). If every pixel of a crop is nearly black, the histogram of the whole crop
+    is used instead, so every row always sums to 1.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import cv2
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "HOG_BLOCK_SIZE",
+    "HOG_BLOCK_STRIDE",
+    "HOG_CELL_SIZE",
+    "HOG_DIM",
+    "HOG_NBINS",
+    "HOG_WIN_SIZE",
+    "HS_DIM",
+    "HS_HUE_BINS",
+    "HS_HUE_RANGE",
+    "HS_MIN_VALUE",
+    "HS_SAT_BINS",
+    "HS_SAT_RANGE",
+    "extract_features",
+    "feature_parameters",
+    "hog_features",
+    "hs_histograms",
+]
+
+HOG_WIN_SIZE: tuple[int, int] = (32, 24)
+"""HOG window (width, height) in px; every crop is resized to it."""
+HOG_BLOCK_SIZE: tuple[int, int] = (8, 8)
+"""HOG block (width, height) in px (2 x 2 cells)."""
+HOG_BLOCK_STRIDE: tuple[int, int] = (4, 4)
+"""HOG block stride (x, y) in px (blocks overlap by half)."""
+HOG_CELL_SIZE: tuple[int, int] = (4, 4)
+"""HOG cell (width, height) in px."""
+HOG_NBINS: int = 9
+"""Unsigned orientation bins over 0-180 deg."""
+HOG_DIM: int = (
+    ((HOG_WIN_SIZE[0] - HOG_BLOCK_SIZE[0]) // HOG_BLOCK_STRIDE[0] + 1)
+    * ((HOG_WIN_SIZE[1] - HOG_BLOCK_SIZE[1]) // HOG_BLOCK_STRIDE[1] + 1)
+    * (HOG_BLOCK_SIZE[0] // HOG_CELL_SIZE[0])
+    * (HOG_BLOCK_SIZE[1] // HOG_CELL_SIZE[1])
+    * HOG_NBINS
+)
+"""Length of one HOG descriptor (1260)."""
+_HOG_RESIZE_INTERPOLATION: int = cv2.INTER_AREA
+_HOG_L2HYS_THRESHOLD: float = 0.2
+
+HS_HUE_BINS: int = 16
+"""Hue bins over ``HS_HUE_RANGE`` (OpenCV 8-bit hue, degrees / 2)."""
+HS_SAT_BINS: int = 8
+"""Saturation bins over ``HS_SAT_RANGE``."""
+HS_HUE_RANGE: tuple[int, int] = (0, 180)
+HS_SAT_RANGE: tuple[int, int] = (0, 256)
+HS_MIN_VALUE: int = 24
+"""Pixels with HSV value (brightness) below this are left out of the histogram."""
+HS_DIM: int = HS_HUE_BINS * HS_SAT_BINS
+"""Length of one H-S histogram (128)."""
+
+# Frame added around every tiled HOG crop; one pixel is all the [-1, 0, 1] gradient reads.
+_TILE_BORDER = 1
+
+
+def feature_parameters(feature: str) -> dict[str, float]:
+    """The extraction parameters of one feature, as plain numbers.
+
+    Stored inside every classifier model file so that a model trained with other
+    parameters is detected when it is loaded.
+
+    Args:
+        feature: ``"hog"`` or ``"hs"``.
+
+    Returns:
+        A fresh dict ``name -> number``.
+
+    Raises:
+        ValueError: if ``feature`` is not ``"hog"`` or ``"hs"``.
+    """
+    if feature == "hog":
+        return {
+            "win_width": float(HOG_WIN_SIZE[0]),
+            "win_height": float(HOG_WIN_SIZE[1]),
+            "block_width": float(HOG_BLOCK_SIZE[0]),
+            "block_height": float(HOG_BLOCK_SIZE[1]),
+            "block_stride_x": float(HOG_BLOCK_STRIDE[0]),
+            "block_stride_y": float(HOG_BLOCK_STRIDE[1]),
+            "cell_width": float(HOG_CELL_SIZE[0]),
+            "cell_height": float(HOG_CELL_SIZE[1]),
+            "nbins": float(HOG_NBINS),
+            "l2hys_threshold": _HOG_L2HYS_THRESHOLD,
+            "resize_interpolation": float(_HOG_RESIZE_INTERPOLATION),
+            "dim": float(HOG_DIM),
+        }
+    if feature == "hs":
+        return {
+            "hue_bins": float(HS_HUE_BINS),
+            "sat_bins": float(HS_SAT_BINS),
+            "hue_max": float(HS_HUE_RANGE[1]),
+            "sat_max": float(HS_SAT_RANGE[1]),
+            "min_value": float(HS_MIN_VALUE),
+            "dim": float(HS_DIM),
+        }
+    raise ValueError(f"feature must be 'hog' or 'hs', got {feature!r}")
+
+
+@functools.lru_cache(maxsize=1)
+def _hog_descriptor() -> cv2.HOGDescriptor:
+    # Created on first use (not at import) and reused: construction costs more than a compute.
+    return cv2.HOGDescriptor(
+        HOG_WIN_SIZE,
+        HOG_BLOCK_SIZE,
+        HOG_BLOCK_STRIDE,
+        HOG_CELL_SIZE,
+        HOG_NBINS,
+        1,  # derivAperture
+        -1.0,  # winSigma: default Gaussian block weighting
+        cv2.HOGDESCRIPTOR_L2HYS,
+        _HOG_L2HYS_THRESHOLD,
+        True,  # gammaCorrection
+        cv2.HOGDESCRIPTOR_DEFAULT_NLEVELS,
+        False,  # signedGradient
+    )
+
+
+def _check_image(image: object, name: str = "image") -> NDArray[np.uint8]:
+    if not isinstance(image, np.ndarray):
+        raise ValueError(f"{name} must be a numpy array of shape (H, W, 3), got {type(image)!r}")
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(
+            f"{name} must be a uint8 array of shape (H, W, 3), "
+            f"got dtype {image.dtype} and shape {image.shape}"
+        )
+    if image.shape[0] == 0 or image.shape[1] == 0:
+        raise ValueError(f"{name} must not be empty, got shape {image.shape}")
+    return image
+
+
+def _crop_bounds(boxes: ArrayLike, width: int, height: int) -> NDArray[np.intp]:
+    """Validated integer crop bounds ``(N, 4)`` as ``x0, y0, x1, y1`` (end exclusive)."""
+    arr = np.asarray(boxes, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise ValueError(f"boxes must have shape (N, 4) as (x, y, w, h), got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        return np.zeros((0, 4), dtype=np.intp)
+    bad = ~(np.isfinite(arr).all(axis=1) & (arr[:, 2:].min(axis=1) > 0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"boxes[{i}] = {tuple(arr[i].tolist())} is degenerate: "
+            "(x, y, w, h) must be finite with w > 0 and h > 0"
+        )
+    edges = np.concatenate((np.floor(arr[:, :2]), np.ceil(arr[:, :2] + arr[:, 2:])), axis=1)
+    np.maximum(edges, 0, out=edges)
+    np.minimum(edges, (width, height, width, height), out=edges)
+    bounds = edges.astype(np.intp)
+    empty = (bounds[:, 2] <= bounds[:, 0]) | (bounds[:, 3] <= bounds[:, 1])
+    if empty.any():
+        i = int(np.flatnonzero(empty)[0])
+        raise ValueError(
+            f"boxes[{i}] = {tuple(arr[i].tolist())} has no pixel inside the "
+            f"{width} x {height} image"
+        )
+    return bounds
+
+
+def _hog_windows(bounds: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Windows of the HOG aspect ratio around the crops: the shorter side of each crop is
+    widened (about its centre) so that the window has the aspect of ``HOG_WIN_SIZE``; the
+    object keeps its shape in the descriptor instead of being stretched to the window."""
+    aspect = HOG_WIN_SIZE[0] / HOG_WIN_SIZE[1]
+    w = (bounds[:, 2] - bounds[:, 0]).astype(np.float64)
+    h = (bounds[:, 3] - bounds[:, 1]).astype(np.float64)
+    cx = 0.5 * (bounds[:, 0] + bounds[:, 2])
+    cy = 0.5 * (bounds[:, 1] + bounds[:, 3])
+    ww = np.maximum(w, h * aspect)
+    hh = np.maximum(h, w / aspect)
+    out = np.stack([cx - ww / 2, cy - hh / 2, cx + ww / 2, cy + hh / 2], axis=1)
+    return np.round(out).astype(np.intp)
+
+
+def _hog_from_bounds(image: NDArray[np.uint8], bounds: NDArray[np.intp]) -> NDArray[np.float32]:
+    n = bounds.shape[0]
+    if n == 0:
+        return np.zeros((0, HOG_DIM), dtype=np.float32)
+    windows = _hog_windows(bounds)
+    # Windows may reach past the image: read them from an edge-replicated copy.
+    pad = int(max(0, -windows[:, :2].min(), (windows[:, 2] - image.shape[1]).max(),
+                  (windows[:, 3] - image.shape[0]).max()))
+    source = image if pad == 0 else cv2.copyMakeBorder(image, pad, pad, pad, pad,
+                                                       cv2.BORDER_REPLICATE)
+    win_w, win_h = HOG_WIN_SIZE
+    b = _TILE_BORDER
+    tile_h = win_h + 2 * b
+    strip = np.empty((n * tile_h, win_w + 2 * b, 3), dtype=np.uint8)
+    resized = np.empty((win_h, win_w, 3), dtype=np.uint8)
+    for i, (x0, y0, x1, y1) in enumerate((windows + pad).tolist()):
+        cv2.resize(
+            source[y0:y1, x0:x1],
+            HOG_WIN_SIZE,
+            dst=resized,
+            interpolation=_HOG_RESIZE_INTERPOLATION,
+        )
+        # strip rows of one tile are contiguous, so OpenCV writes straight into the strip
+        cv2.copyMakeBorder(
+            resized, b, b, b, b, cv2.BORDER_REFLECT_101, dst=strip[i * tile_h : (i + 1) * tile_h]
+        )
+    locations = tuple((b, i * tile_h + b) for i in range(n))
+    descriptors = _hog_descriptor().compute(strip, HOG_BLOCK_STRIDE, (0, 0), locations)
+    return np.ascontiguousarray(descriptors, dtype=np.float32).reshape(n, HOG_DIM)
+
+
+def _hs_from_bounds(hsv: NDArray[np.uint8], bounds: NDArray[np.intp]) -> NDArray[np.float32]:
+    n = bounds.shape[0]
+    out = np.empty((n, HS_DIM), dtype=np.float32)
+    bins = [HS_HUE_BINS, HS_SAT_BINS]
+    ranges = [HS_HUE_RANGE[0], HS_HUE_RANGE[1], HS_SAT_RANGE[0], HS_SAT_RANGE[1]]
+    if n == 0:
+        return out
+    bright = cv2.inRange(hsv, (0, 0, HS_MIN_VALUE), (255, 255, 255))  # 255 where kept
+    for i, (x0, y0, x1, y1) in enumerate(bounds.tolist()):
+        crop = hsv[y0:y1, x0:x1]
+        hist = cv2.calcHist([crop], [0, 1], bright[y0:y1, x0:x1], bins, ranges)
+        total = float(hist.sum())
+        if total <= 0.0:  # every pixel nearly black: fall back to the whole crop
+            hist = cv2.calcHist([crop], [0, 1], None, bins, ranges)
+            total = float(hist.sum())
+        out[i] = hist.reshape(HS_DIM) * (1.0 / total)
+    return out
+
+
+def hog_features(image: NDArray[np.uint8], boxes: ArrayLike) -> NDArray[np.float32]:
+    """HOG descriptors of the boxes of one RGB image.
+
+    Args:
+        image: RGB ``uint8`` array ``(H, W, 3)``.
+        boxes: ``(N, 4)`` boxes ``(x, y, w, h)`` in px; clamped to the image.
+
+    Returns:
+        ``(N, HOG_DIM)`` float32, one descriptor per box (row order of ``boxes``).
+
+    Raises:
+        ValueError: bad ``image`` or a degenerate box in ``boxes``.
+    """
+    image = _check_image(image)
+    bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
+    return _hog_from_bounds(image, bounds)
+
+
+def hs_histograms(
+    image_or_hsv: NDArray[np.uint8], boxes: ArrayLike, *, is_hsv: bool = False
+) -> NDArray[np.float32]:
+    """L1-normalised Hue-Saturation histograms of the boxes of one image.
+
+    Args:
+        image_or_hsv: RGB ``uint8`` ``(H, W, 3)`` image, or the same image already converted
+            with ``cv2.cvtColor(image, cv2.COLOR_RGB2HSV)`` when ``is_hsv`` is true (pass the
+            HSV image when several calls share one frame, to convert it only once).
+        boxes: ``(N, 4)`` boxes ``(x, y, w, h)`` in px; clamped to the image.
+        is_hsv: whether ``image_or_hsv`` is already HSV.
+
+    Returns:
+        ``(N, HS_DIM)`` float32 histograms, index ``hue_bin * HS_SAT_BINS + sat_bin``, each
+        row summing to 1.
+
+    Raises:
+        ValueError: bad image or a degenerate box in ``boxes``.
+    """
+    image_or_hsv = _check_image(image_or_hsv, "image_or_hsv")
+    bounds = _crop_bounds(boxes, image_or_hsv.shape[1], image_or_hsv.shape[0])
+    hsv = image_or_hsv if is_hsv else cv2.cvtColor(image_or_hsv, cv2.COLOR_RGB2HSV)
+    return _hs_from_bounds(hsv, bounds)
+
+
+def extract_features(
+    image: NDArray[np.uint8], boxes: ArrayLike
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Both features of the boxes of one RGB image, validating and converting it once.
+
+    Args:
+        image: RGB ``uint8`` array ``(H, W, 3)``.
+        boxes: ``(N, 4)`` boxes ``(x, y, w, h)`` in px; clamped to the image.
+
+    Returns:
+        ``(hog, hs)``: ``(N, HOG_DIM)`` and ``(N, HS_DIM)`` float32 arrays.
+
+    Raises:
+        ValueError: bad ``image`` or a degenerate box in ``boxes``.
+    """
+    image = _check_image(image)
+    bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
+    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    return _hog_from_bounds(image, bounds), _hs_from_bounds(hsv, bounds)

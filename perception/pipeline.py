@@ -1,0 +1,90 @@
+"""One robot's perception per frame: proposals -> features -> per-feature scores, + KCF.
+
+``RobotPerception.measure(rgb)`` returns the candidate boxes of the frame and, for each, the
+signed scores ``d_{j,k}`` of the HOG and H-S models (level 1 of the paper's method), plus the
+KCF tracker's box and confidence ``T_j`` while the robot tracks. The only input is the RGB
+image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from perception.classifier import LinearScoreModel
+from perception.features import hog_features, hs_histograms
+from perception.kcf import KCFConfig, KCFTracker
+from perception.models import load_models
+from perception.proposals import ProposalConfig, ProposalExtractor
+
+
+@dataclass(frozen=True)
+class FrameMeasurement:
+    """What one robot perceives in one frame.
+
+    Attributes:
+        boxes: (N, 4) candidate boxes (x, y, w, h) in pixels.
+        scores: (N, 2) signed scores in [-1, 1]: column 0 HOG (shape), 1 H-S (colour).
+        tracked_index: row of ``boxes`` that is the KCF box, or None when not tracking.
+        tracking_confidence: KCF confidence T_j in [0, 1] (0 when not tracking).
+    """
+
+    boxes: NDArray[np.float64]
+    scores: NDArray[np.float64]
+    tracked_index: int | None
+    tracking_confidence: float
+
+
+class RobotPerception:
+    """Per-robot perception state (the tracker) around shared, read-only models."""
+
+    def __init__(
+        self,
+        models: tuple[LinearScoreModel, LinearScoreModel] | None = None,
+        proposal_config: ProposalConfig | None = None,
+        kcf_config: KCFConfig | None = None,
+    ) -> None:
+        self.hog_model, self.hs_model = models if models is not None else load_models()
+        self.proposals = ProposalExtractor(proposal_config)
+        self.tracker = KCFTracker(kcf_config)
+        self._tracking = False
+
+    @property
+    def tracking(self) -> bool:
+        return self._tracking
+
+    def reset(self) -> None:
+        self.stop_tracking()
+
+    def start_tracking(self, image: NDArray[np.uint8], box: NDArray[np.float64]) -> None:
+        self.tracker.init(image, tuple(float(v) for v in box))
+        self._tracking = True
+
+    def stop_tracking(self) -> None:
+        if self._tracking:
+            self.tracker.reset()
+        self._tracking = False
+
+    def score(
+        self, image: NDArray[np.uint8], boxes: NDArray[np.float64], hsv: NDArray[np.uint8]
+    ) -> NDArray[np.float64]:
+        """(N, 2) signed scores of ``boxes``: one batched matrix product per feature."""
+        if len(boxes) == 0:
+            return np.zeros((0, 2))
+        d_hog = self.hog_model.score(hog_features(image, boxes))
+        d_hs = self.hs_model.score(hs_histograms(hsv, boxes, is_hsv=True))
+        return np.column_stack([d_hog, d_hs])
+
+    def measure(self, image: NDArray[np.uint8]) -> FrameMeasurement:
+        """Perceive one frame (updates the tracker when tracking)."""
+        boxes = self.proposals(image)
+        tracked_index = None
+        confidence = 0.0
+        if self._tracking:
+            tbox, confidence = self.tracker.update(image)
+            boxes = np.vstack([boxes, np.asarray(tbox, dtype=np.float64)[None, :]])
+            tracked_index = len(boxes) - 1
+        scores = self.score(image, boxes, self.proposals.last_hsv)
+        return FrameMeasurement(boxes, scores, tracked_index, float(confidence))

@@ -1,0 +1,119 @@
+"""Candidate regions from the camera image alone.
+
+The scene's background (floor, walls, sky) is weakly coloured, while the target and its
+look-alikes are strongly coloured objects. Saturation does not change when the light scales
+the image, and the tinted part of the light only reaches the diffuse term, so a fixed
+saturation threshold separates them under every light of the ``illumination`` preset
+(measured over 450 random lights: floor saturation <= 102, target median >= 215, in OpenCV
+units). The stage keeps the saturated, not-too-dark pixels, splits them into hue sectors
+(adjacent objects of different colours give separate boxes), closes small gaps (cabin/body)
+and returns the bounding boxes of the connected components.
+
+Nothing here uses ground truth: the only input is the RGB image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+
+@dataclass(frozen=True)
+class ProposalConfig:
+    """Parameters of the proposal stage (OpenCV units: hue in [0, 180), S and V in [0, 255]).
+
+    Attributes:
+        min_saturation: saturation at or above which a pixel is foreground.
+        min_value: brightness below which a pixel is ignored (too dark for a stable hue).
+        sky_level: pixels with every channel at or above this are background (the renderer's
+            clear colour is white).
+        hue_bins: number of hue sectors; components are found per sector (adjacent objects
+            of different colour stay apart). Sectors are centred on hue 0, so red, which
+            wraps around 0/180, falls in one sector.
+        close_px: size of the morphological closing kernel.
+        min_area_px: components smaller than this are dropped.
+        max_boxes: at most this many boxes (largest first).
+        grow_bottom: fraction of the box height added below (wheels are dark, not coloured).
+    """
+
+    min_saturation: int = 140
+    min_value: int = 40
+    sky_level: int = 250
+    hue_bins: int = 6
+    close_px: int = 3
+    min_area_px: int = 10
+    max_boxes: int = 12
+    grow_bottom: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name, low, high in (
+            ("min_saturation", 0, 255),
+            ("min_value", 0, 255),
+            ("sky_level", 0, 256),
+            ("hue_bins", 1, 36),
+            ("close_px", 1, 15),
+            ("min_area_px", 1, 10_000),
+            ("max_boxes", 1, 256),
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
+                raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+        if not (isinstance(self.grow_bottom, (int, float)) and 0.0 <= self.grow_bottom <= 1.0):
+            raise ValueError(f"grow_bottom must be in [0, 1], got {self.grow_bottom!r}")
+
+
+class ProposalExtractor:
+    """Image -> candidate boxes (x, y, w, h). Reuses its buffers between calls."""
+
+    def __init__(self, config: ProposalConfig | None = None) -> None:
+        self.config = config or ProposalConfig()
+        k = self.config.close_px
+        self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+        self.last_hsv: NDArray[np.uint8] | None = None
+
+    def __call__(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
+        """Candidate boxes, shape (N, 4), float, as (x, y, w, h) in pixels, largest first.
+
+        Also leaves the image's HSV in ``last_hsv`` for the colour features, so the image
+        is converted once.
+        """
+        if (
+            not isinstance(image, np.ndarray)
+            or image.dtype != np.uint8
+            or image.ndim != 3
+            or image.shape[2] != 3
+        ):
+            raise ValueError(
+                "image must be an (H, W, 3) uint8 RGB array, got "
+                f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}"
+            )
+        cfg = self.config
+        h, w = image.shape[:2]
+        hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+        self.last_hsv = hsv
+        hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+        sky = np.all(image >= cfg.sky_level, axis=2)
+        fg = (sat >= cfg.min_saturation) & (val >= cfg.min_value) & ~sky
+        if not fg.any():
+            return np.zeros((0, 4))
+        half = 90 // cfg.hue_bins
+        sector = (((hue.astype(np.int32) + half) % 180) * cfg.hue_bins) // 180
+        boxes = []
+        for b in np.unique(sector[fg]):
+            mask = (fg & (sector == b)).astype(np.uint8)
+            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._kernel)
+            n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            for x, y, bw, bh, area in stats[1:]:
+                if area >= cfg.min_area_px:
+                    boxes.append((x, y, bw, bh, area))
+        if not boxes:
+            return np.zeros((0, 4))
+        arr = np.array(boxes, dtype=np.float64)
+        arr = arr[np.argsort(-arr[:, 4], kind="stable")][: cfg.max_boxes]
+        grow = np.round(arr[:, 3] * cfg.grow_bottom)
+        arr[:, 3] = np.minimum(arr[:, 3] + grow, h - arr[:, 1])
+        arr[:, 2] = np.minimum(arr[:, 2], w - arr[:, 0])
+        return arr[:, :4]
