@@ -107,14 +107,18 @@ class EnvConfig:
     # Light (TinyRenderer): fixed, drawn once per episode, or drawn per episode and camera.
     light_mode: str = "fixed"
     light_ambient_range: tuple[float, float] = (0.35, 0.85)
-    light_diffuse_range: tuple[float, float] = (0.2, 0.7)
-    light_specular_range: tuple[float, float] = (0.0, 0.4)
-    light_tint_max: float = 0.35
+    light_diffuse_range: tuple[float, float] = (0.2, 0.9)
+    light_specular_range: tuple[float, float] = (0.0, 0.6)
+    light_tint_max: float = 0.6
     light_elevation_range_deg: tuple[float, float] = (20.0, 85.0)
 
     # Reward.
-    reward_mode: str = "visibility"
+    reward_mode: str = "confidence"
     collision_penalty: float = 0.1
+    false_lock_penalty: float = 0.5
+
+    # Perception models (None: the shipped default models).
+    model_dir: str | None = None
 
     # Fusion (Algorithm 1).
     fusion_mode: str = "adaptive"
@@ -160,6 +164,10 @@ class EnvConfig:
         _check_interval("light_elevation_range_deg", self.light_elevation_range_deg, 0.0, 90.0)
         _check_choice("reward_mode", self.reward_mode, REWARD_MODES)
         _check_range("collision_penalty", self.collision_penalty, 0.0, 100.0)
+        _check_range("false_lock_penalty", self.false_lock_penalty, 0.0, 100.0)
+        if self.model_dir is not None and not isinstance(self.model_dir, str):
+            raise ValueError(f"model_dir must be None (the shipped models) or a directory path "
+                             f"string, got {self.model_dir!r}")
         _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
         _check_range("sigma", self.sigma, 0.0, 100.0)
 

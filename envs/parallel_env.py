@@ -18,6 +18,12 @@ from envs.layout import Layout, random_layout
 from envs.render import render_mosaic
 from envs.scenarios import make_config, paper_layout
 from envs.world import NUM_ROBOTS, CameraFrame, World
+from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion, boxes_to_ground
+from perception.models import load_models
+from perception.pipeline import FrameMeasurement, RobotPerception
+
+# A team decision within this distance of the true target is "on the target".
+ON_TARGET_RADIUS_M = 0.5
 
 AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
 
@@ -57,6 +63,13 @@ class MultiRobotTrackingEnv(ParallelEnv):
             a: gymnasium.spaces.Box(obs_table.LOW, obs_table.HIGH, dtype=np.float32)
             for a in self.possible_agents}
         self._world = World(self.config)
+        models = load_models(self.config.model_dir)
+        self._perception = [RobotPerception(models) for _ in range(NUM_ROBOTS)]
+        self._fusion = TeamFusion(FusionConfig(mode=self.config.fusion_mode,
+                                               sigma=self.config.sigma,
+                                               num_robots=NUM_ROBOTS, num_features=2))
+        self._measurements: list[FrameMeasurement] = []
+        self._fused: FusionOutput | None = None
         self._np_random: np.random.Generator | None = None
         self._layout: Layout | None = None
         self._frames: list[CameraFrame] = []
@@ -105,6 +118,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._last_commands = np.zeros((NUM_ROBOTS, 2))
         self._collided = np.zeros(NUM_ROBOTS, dtype=bool)
         self._needs_reset = False
+        for perception in self._perception:
+            perception.reset()
+        self._fusion.reset()
         self._sense()
         infos = self._infos(self._reward_components())
         return self._observations(), infos
@@ -168,15 +184,53 @@ class MultiRobotTrackingEnv(ParallelEnv):
 
     # ----------------------------------------------------------------- sensing & GT
     def _sense(self) -> None:
-        self._frames = [self._world.render(j) for j in range(NUM_ROBOTS)]
-        self._visible = np.array([self._world.visible_fraction(j) for j in range(NUM_ROBOTS)])
+        """Render, perceive (image only), fuse; then ground truth for reward and info."""
+        world = self._world
+        self._frames = [world.render(j) for j in range(NUM_ROBOTS)]
+        self._measurements = [p.measure(f.rgb) for p, f in zip(self._perception, self._frames, strict=True)]
+        robot_measurements = []
+        for frame, m in zip(self._frames, self._measurements, strict=True):
+            ground = boxes_to_ground(m.boxes, world.camera.model, frame.pose) if len(m.boxes) \
+                else np.zeros((0, 2))
+            robot_measurements.append(RobotMeasurement(
+                m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence))
+        self._fused = out = self._fusion.step(robot_measurements)
+        # Trackers follow Algorithm 1: start on the decided region, stop when leaving Omega.
+        for j, perception in enumerate(self._perception):
+            if out.start_tracking[j]:
+                box = self._measurements[j].boxes[out.target_box_index[j]]
+                perception.start_tracking(self._frames[j].rgb, box)
+            elif not out.tracking[j]:
+                perception.stop_tracking()
+        # Ground truth: evaluation and reward only.
+        self._visible = np.array([world.visible_fraction(j) for j in range(NUM_ROBOTS)])
+        tx, ty, _ = world.object_poses[0]
+        self._on_target = bool(out.decision and out.estimate_xy is not None and np.hypot(
+            out.estimate_xy[0] - tx, out.estimate_xy[1] - ty) <= ON_TARGET_RADIUS_M)
 
     def _reward_components(self) -> dict[str, float]:
+        """Team reward, shared by all robots (documented in the README).
+
+        ``visibility``: mean visible fraction of the target over the robots (ground truth).
+        ``confidence``: V / 3 clipped to [0, 1] when the team decision is on the true target,
+        minus ``false_lock_penalty`` when the team decides on anything else.
+        Both modes subtract ``collision_penalty`` per robot whose move was blocked.
+        """
+        cfg = self.config
+        out = self._fused
         visibility = float(self._visible.mean())
         collisions = int(self._collided.sum())
-        penalty = self.config.collision_penalty * collisions
-        return {"visibility": visibility, "collisions": float(collisions),
-                "collision_penalty": -penalty, "total": visibility - penalty}
+        false_lock = bool(out.decision and not self._on_target)
+        confidence = float(np.clip(out.V / 3.0, 0.0, 1.0)) if self._on_target else 0.0
+        penalty = cfg.collision_penalty * collisions
+        lock_penalty = cfg.false_lock_penalty if false_lock else 0.0
+        if cfg.reward_mode == "visibility":
+            total = visibility - penalty
+        else:
+            total = confidence - lock_penalty - penalty
+        return {"visibility": visibility, "confidence": confidence,
+                "false_lock": float(false_lock), "false_lock_penalty": -lock_penalty,
+                "collisions": float(collisions), "collision_penalty": -penalty, "total": total}
 
     def _observations(self) -> dict[str, np.ndarray]:
         cfg = self.config
@@ -200,8 +254,65 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 v[ix[f"mate{k + 1}_dy"]] = (-s * dx + c * dy) / diag
                 v[ix[f"mate{k + 1}_cos_rel_yaw"]] = np.cos(poses[m, 2] - yaw)
                 v[ix[f"mate{k + 1}_sin_rel_yaw"]] = np.sin(poses[m, 2] - yaw)
+            self._fusion_fields(j, v, x, y, yaw, diag)
             out[agent] = np.clip(v, obs_table.LOW, obs_table.HIGH)
         return out
+
+    def _fusion_fields(self, j: int, v: np.ndarray, x: float, y: float, yaw: float,
+                       diag: float) -> None:
+        """Fill the perception/fusion part of robot ``j``'s observation (no ground truth)."""
+        ix = obs_table.INDEX
+        out = self._fused
+        cfg = self.config
+        mates = [m for m in range(NUM_ROBOTS) if m != j]
+        for k, m in enumerate(mates):
+            v[ix[f"mate{k + 1}_in_omega"]] = float(out.omega[m])
+        if out.decision and out.estimate_xy is not None:
+            dx, dy = out.estimate_xy[0] - x, out.estimate_xy[1] - y
+            bearing = np.arctan2(dy, dx) - yaw
+            v[ix["has_estimate"]] = 1.0
+            v[ix["estimate_range"]] = np.hypot(dx, dy) / diag
+            v[ix["estimate_cos_bearing"]] = np.cos(bearing)
+            v[ix["estimate_sin_bearing"]] = np.sin(bearing)
+        v[ix["team_confidence"]] = out.V / 3.0
+        v[ix["flag"]] = float(out.flag)
+        v[ix["in_omega"]] = float(out.omega[j])
+        v[ix["own_score"]] = out.fused_scores[j] / 2.0
+        v[ix["voting_weight"]] = out.voting_weights[j]
+        v[ix["weight_hog"]] = out.feature_weights[j, 0] / 4.0
+        v[ix["weight_hs"]] = out.feature_weights[j, 1] / 4.0
+        v[ix["tracking_confidence"]] = self._measurements[j].tracking_confidence
+        box = self.decided_box(j)
+        if box is not None:
+            bx, by, bw, bh = box
+            v[ix["box_visible"]] = 1.0
+            v[ix["box_cx"]] = (bx + bw / 2) / cfg.image_width
+            v[ix["box_cy"]] = (by + bh / 2) / cfg.image_height
+            v[ix["box_w"]] = bw / cfg.image_width
+            v[ix["box_h"]] = bh / cfg.image_height
+
+    def decided_box(self, j: int) -> tuple[float, float, float, float] | None:
+        """Robot ``j``'s box on the team's decided region (its tracked box while tracking)."""
+        out = self._fused
+        if not out.decision or out.target_box_index[j] < 0:
+            return None
+        return tuple(float(b) for b in self._measurements[j].boxes[out.target_box_index[j]])
+
+    def fusion_state(self) -> dict[str, Any]:
+        """The whole fusion state of the current step (what ``info["fusion"]`` holds)."""
+        out = self._fused
+        return {
+            "V": float(out.V), "flag": int(out.flag), "decision": bool(out.decision),
+            "omega": tuple(bool(o) for o in out.omega),
+            "voting_weights": tuple(float(w) for w in out.voting_weights),
+            "feature_weights": tuple(tuple(float(v) for v in row) for row in out.feature_weights),
+            "fused_scores": tuple(float(d) for d in out.fused_scores),
+            "estimate_xy": None if out.estimate_xy is None else
+            (float(out.estimate_xy[0]), float(out.estimate_xy[1])),
+            "tracking_confidences": tuple(m.tracking_confidence for m in self._measurements),
+            "boxes": tuple(self.decided_box(j) for j in range(NUM_ROBOTS)),
+            "num_candidates": tuple(len(m.boxes) for m in self._measurements),
+        }
 
     def ground_truth(self, j: int) -> dict[str, Any]:
         """Ground truth for robot ``j`` (evaluation and reward only, never an agent input)."""
@@ -224,11 +335,14 @@ class MultiRobotTrackingEnv(ParallelEnv):
             "target_pixels": int(len(xs)),
             "objects_in_view": in_view,
             "robot_pose": tuple(float(v) for v in world.robot_poses[j]),
+            "decision_on_target": self._on_target,
         }
 
     def _infos(self, components: dict[str, float]) -> dict[str, dict]:
+        fusion = self.fusion_state()
         return {
             agent: {"ground_truth": self.ground_truth(j),
+                    "fusion": fusion,
                     "reward_components": dict(components),
                     "collided": bool(self._collided[j]),
                     "cycle": self._cycle}

@@ -541,3 +541,64 @@ def train_linear_svm(
         feature=feature,
         feature_params=feature_params,
     )
+
+
+def calibrate(
+    model: LinearScoreModel, x: ArrayLike, y: ArrayLike, *, balanced: bool = True
+) -> LinearScoreModel:
+    """Refit a model's Platt sigmoid on held-out data ``(x, y)``, keeping its SVM.
+
+    This separates what the SVM learns (its direction: e.g. "car shape" for HOG) from what
+    the score means (evidence for the target): the sigmoid is fitted on labels ``y`` (1 =
+    target) that may differ from the SVM's training labels.
+
+    With ``balanced`` the fitted offset is moved from the data's class balance to equal
+    priors, ``b' = b - log(n_pos / n_neg)``: the calibrated score ``2 p - 1`` then has
+    ``p = L / (1 + L)`` with ``L`` the feature's likelihood ratio, so its sign says whether
+    the feature's evidence favours the target regardless of how common each class is.
+
+    Args:
+        model: a trained model (its weights and bias are kept).
+        x: held-out features ``(N, D)``.
+        y: held-out labels ``(N,)`` in {0, 1} or {-1, 1}.
+        balanced: move the offset to equal class priors.
+
+    Returns:
+        A new ``LinearScoreModel`` with the refitted ``platt_a``, ``platt_b``.
+
+    Raises:
+        ValueError: bad shapes or labels, a single class, or margins that do not rank the
+            classes (fitted slope <= 0).
+    """
+    xa = model._check_x(x)
+    y01 = _labels_to_01(y, xa.shape[0])
+    counts = np.bincount(y01, minlength=2)
+    if counts.min() == 0:
+        raise ValueError(f"y must contain both classes, got {int(counts[0])} negatives and "
+                         f"{int(counts[1])} positives")
+    a, b = _fit_platt(model.margin(xa), y01)
+    if not a > 0.0:
+        raise ValueError(f"the margins do not rank the classes (fitted Platt slope {a:.3g} <= 0)")
+    if balanced:
+        b -= math.log(counts[1] / counts[0])
+    return dataclasses.replace(model, platt_a=a, platt_b=b)
+
+
+def fit_linear_svm(
+    x: ArrayLike, y: ArrayLike, *, seed: int, C: float = 0.1, feature: str,
+    max_iter: int = 5000
+) -> LinearScoreModel:
+    """One ``LinearSVC`` fit (standardisation folded in), with a provisional sigmoid
+    (``a = 1, b = 0``) to be replaced by :func:`calibrate` on held-out data."""
+    xa = np.asarray(x, dtype=np.float64)
+    if xa.ndim != 2 or xa.shape[0] == 0:
+        raise ValueError(f"X must be a non-empty 2-D array (N, D), got shape {xa.shape}")
+    y01 = _labels_to_01(y, xa.shape[0])
+    if np.bincount(y01, minlength=2).min() == 0:
+        raise ValueError("y must contain both classes")
+    if isinstance(C, bool) or not isinstance(C, (int, float)) or not 0 < C < math.inf:
+        raise ValueError(f"C must be a finite number > 0, got {C!r}")
+    weights, bias = _fit_svm(xa, y01, float(C), int(seed), max_iter)
+    params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
+    return LinearScoreModel(weights=weights, bias=bias, platt_a=1.0, platt_b=0.0,
+                            feature=feature, feature_params=params)

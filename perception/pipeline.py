@@ -37,6 +37,16 @@ class FrameMeasurement:
     tracking_confidence: float
 
 
+def clip_box(box: NDArray[np.float64], width: int, height: int,
+             min_size_px: float = 2.0) -> NDArray[np.float64] | None:
+    """The part of ``box`` (x, y, w, h) inside the image, or None if under ``min_size_px``."""
+    x0, y0 = max(box[0], 0.0), max(box[1], 0.0)
+    x1, y1 = min(box[0] + box[2], float(width)), min(box[1] + box[3], float(height))
+    if x1 - x0 < min_size_px or y1 - y0 < min_size_px:
+        return None
+    return np.array([x0, y0, x1 - x0, y1 - y0])
+
+
 class RobotPerception:
     """Per-robot perception state (the tracker) around shared, read-only models."""
 
@@ -84,7 +94,10 @@ class RobotPerception:
         confidence = 0.0
         if self._tracking:
             tbox, confidence = self.tracker.update(image)
-            boxes = np.vstack([boxes, np.asarray(tbox, dtype=np.float64)[None, :]])
-            tracked_index = len(boxes) - 1
+            clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
+                               image.shape[0])
+            if clipped is not None:
+                boxes = np.vstack([boxes, clipped[None, :]])
+                tracked_index = len(boxes) - 1
         scores = self.score(image, boxes, self.proposals.last_hsv)
         return FrameMeasurement(boxes, scores, tracked_index, float(confidence))

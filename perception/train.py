@@ -4,10 +4,19 @@ Usage::
 
     python -m perception.train [--seed 0] [--scenes 300] [--views 10] [--out perception/models]
 
-Renders the training set (scene seeds ``TRAIN_SCENE_BASE + i``), trains one calibrated
-linear SVM on HOG and one on the H-S histogram, reports accuracy on held-out scenes (seeds
-``VALIDATION_SCENE_BASE + i``, never used for training), and writes ``hog.npz`` and
+Renders the training set (scene seeds ``TRAIN_SCENE_BASE + i``), trains one linear SVM on
+HOG and one on the H-S histogram, calibrates them, reports accuracy on held-out scenes
+(seeds ``VALIDATION_SCENE_BASE + i``, never used for training), and writes ``hog.npz`` and
 ``hs.npz``. The same seed and sizes give the same files.
+
+Each SVM learns what its feature can see: HOG separates the target's shape (the target, its
+same-shape twins and near twins) from other shapes; H-S separates the target's colour (the
+target and its same-colour twins) from other colours. Each is then calibrated (Platt, on
+the last quarter of the training scenes) as evidence *for the target*, at equal priors:
+a car-shaped look-alike gets a mildly positive HOG score and a strongly negative H-S score,
+so the equal-weight sum of the two (eq. 1) vetoes every look-alike that one feature can
+recognise. Training the HOG SVM directly on "target vs all" would ask it to separate shape
+twins it cannot see apart, and its direction would be a poor shape detector.
 
 This command (like ``perception.evaluate``) is the one place where perception meets the
 simulator: it imports ``envs`` to render data. The library modules of ``perception`` never do.
@@ -16,7 +25,6 @@ simulator: it imports ``envs`` to render data. The library modules of ``percepti
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -24,29 +32,18 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.classifier import LinearScoreModel, train_linear_svm
+from perception.classifier import calibrate, fit_linear_svm
 from perception.models import DEFAULT_MODEL_DIR
 
 TRAIN_SCENE_BASE = 10_000
+# Training scenes split: the first FIT_FRACTION fit the SVMs, the rest calibrate them.
+FIT_FRACTION = 0.75
+# What each feature's SVM learns to recognise (its direction); its score is then calibrated
+# as evidence for the target (see ``perception.classifier.calibrate``).
+SAME_SHAPE_KINDS = ("target", "shape_twin", "near_twin")  # HOG: "has the target's shape"
+SAME_COLOUR_KINDS = ("target", "colour_twin")  # H-S: "has the target's colour"
 VALIDATION_SCENE_BASE = 50_000
 # Evaluation scenes (perception.evaluate, agents.evaluate defaults) start at 900_000.
-
-
-def balanced(model: LinearScoreModel, labels: np.ndarray) -> LinearScoreModel:
-    """Re-calibrate a model from the training prior to equal priors.
-
-    Platt's sigmoid estimates P(target | feature) at the training set's class balance. A
-    feature that cannot tell the target from one kind of look-alike (HOG and a same-shape
-    twin) then scores the target as negative merely because such look-alikes outnumber it.
-    Removing the prior's log-odds, ``b' = b - log(n_pos / n_neg)``, turns the score into
-    ``2 p - 1`` with ``p = L / (1 + L)``, ``L`` the feature's likelihood ratio: its sign says
-    whether the feature's evidence favours the target, and the sum over features (eq. 1)
-    behaves like a sum of evidence (naive Bayes), so each feature vetoes the look-alikes it
-    can recognise.
-    """
-    n_pos = float(np.sum(labels == 1))
-    n_neg = float(np.sum(labels != 1))
-    return dataclasses.replace(model, platt_b=model.platt_b - float(np.log(n_pos / n_neg)))
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -77,25 +74,25 @@ def main(argv: list[str] | None = None) -> dict:
     from envs.crops import KINDS, render_crops  # simulator side; see the module docstring
 
     t0 = time.perf_counter()
-    train = render_crops(
-        [TRAIN_SCENE_BASE + i for i in range(args.scenes)], args.views, seed=args.seed
-    )
-    val = render_crops(
-        [VALIDATION_SCENE_BASE + i for i in range(args.validation_scenes)],
-        args.views,
-        seed=args.seed + 1,
-    )
+    n_fit = max(1, int(round(args.scenes * FIT_FRACTION)))
+    fit = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit)], args.views, seed=args.seed)
+    cal = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit, args.scenes)], args.views,
+                       seed=args.seed + 1)
+    val = render_crops([VALIDATION_SCENE_BASE + i for i in range(args.validation_scenes)],
+                       args.views, seed=args.seed + 2)
     t_render = time.perf_counter() - t0
-    print(
-        f"rendered {len(train)} training crops ({int(train.label.sum())} target) and "
-        f"{len(val)} held-out crops in {t_render:.1f} s",
-        file=sys.stderr,
-    )
+    print(f"rendered {len(fit)} fitting, {len(cal)} calibration crops (of {args.scenes} "
+          f"training scenes) and {len(val)} held-out crops in {t_render:.1f} s",
+          file=sys.stderr)
     t1 = time.perf_counter()
-    hog = balanced(train_linear_svm(train.hog, train.label, seed=args.seed, C=args.C,
-                                    feature="hog"), train.label)
-    hs = balanced(train_linear_svm(train.hs, train.label, seed=args.seed, C=args.C * 20,
-                                   feature="hs"), train.label)
+    car_shaped = [KINDS.index(k) for k in SAME_SHAPE_KINDS]
+    target_coloured = [KINDS.index(k) for k in SAME_COLOUR_KINDS]
+    hog = fit_linear_svm(fit.hog, np.isin(fit.kind, car_shaped), seed=args.seed, C=args.C,
+                         feature="hog")
+    hs = fit_linear_svm(fit.hs, np.isin(fit.kind, target_coloured), seed=args.seed,
+                        C=args.C * 20, feature="hs")
+    hog = calibrate(hog, cal.hog, cal.label)
+    hs = calibrate(hs, cal.hs, cal.label)
     t_train = time.perf_counter() - t1
     args.out.mkdir(parents=True, exist_ok=True)
     hog.save(args.out / "hog.npz")
@@ -104,7 +101,8 @@ def main(argv: list[str] | None = None) -> dict:
     d_hog, d_hs = hog.score(val.hog), hs.score(val.hs)
     truth = val.label == 1
     report = {
-        "train_crops": len(train),
+        "fit_crops": len(fit),
+        "calibration_crops": len(cal),
         "validation_crops": len(val),
         "hog_accuracy": float(np.mean((d_hog >= 0) == truth)),
         "hs_accuracy": float(np.mean((d_hs >= 0) == truth)),

@@ -1,0 +1,240 @@
+"""Evaluate perception on held-out scenes (seeds never used in training).
+
+Usage::
+
+    python -m perception.evaluate --json FILE [--scenes 40] [--views 10] [--sequences 12]
+                                  [--frames 60] [--models DIR]
+
+Writes (and prints) at least:
+
+- ``hog_accuracy``, ``hs_accuracy``, ``fused_accuracy`` (sign of the equal-weight sum of the
+  two signed scores) on labelled crops of held-out ``hard`` scenes, with a per-kind breakdown
+  (``per_kind``): HOG cannot reject same-shape twins, H-S cannot reject same-colour twins;
+- ``proposal_recall``: of the ground-truth target boxes where the target is at least half
+  visible and at least ``MIN_TARGET_BOX_PX`` big, the fraction covered by a proposal with
+  IoU >= 0.5 (random views of held-out scenes of every random preset; per preset too);
+- ``kcf_success_auc`` and ``kcf_precision_20px`` (OTB protocol) on rendered sequences in
+  ``hard`` scenes: a robot follows the moving target (driven from ground truth; this is the
+  evaluator, not an agent), the light changes along the sequence, occluders pass; the tracker
+  starts on the first ground-truth box; frames without a ground-truth box are skipped;
+- ``perception_ms_per_frame`` (proposals + features + scores + KCF update of one robot
+  frame) and ``render_ms_per_frame`` (one camera frame of the same scene), measured in the
+  same loop, and their ratio.
+
+Like ``perception.train`` this command imports the simulator to make data; the perception
+library itself never does.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+EVAL_SCENE_BASE = 900_000
+SUCCESS_THRESHOLDS = np.linspace(0.0, 1.0, 21)
+
+
+def otb_scores(ious: np.ndarray, centre_errors: np.ndarray) -> tuple[float, float]:
+    """OTB success AUC (mean over IoU thresholds 0, 0.05, ..., 1 of the fraction of frames
+    with IoU > threshold) and precision (fraction of frames with centre error <= 20 px)."""
+    if len(ious) == 0:
+        return float("nan"), float("nan")
+    success = [(ious > t).mean() for t in SUCCESS_THRESHOLDS]
+    return float(np.mean(success)), float((centre_errors <= 20.0).mean())
+
+
+def _lerp_light(a, b, t: float):
+    from envs.layout import Light
+
+    mix = lambda u, v: tuple(float((1 - t) * x + t * y) for x, y in zip(u, v, strict=True))  # noqa: E731
+    return Light(mix(a.direction, b.direction), mix(a.colour, b.colour),
+                 (1 - t) * a.ambient + t * b.ambient, (1 - t) * a.diffuse + t * b.diffuse,
+                 (1 - t) * a.specular + t * b.specular)
+
+
+def classifier_report(models, scenes: int, views: int, seed: int) -> dict:
+    from envs.crops import KINDS, render_crops
+
+    crops = render_crops([EVAL_SCENE_BASE + i for i in range(scenes)], views, seed=seed)
+    hog, hs = models
+    d_hog, d_hs = hog.score(crops.hog), hs.score(crops.hs)
+    truth = crops.label == 1
+    acc = lambda d, sel: float(np.mean((d[sel] >= 0) == truth[sel]))  # noqa: E731
+    every = np.ones(len(truth), dtype=bool)
+    report = {"crops": len(crops), "hog_accuracy": acc(d_hog, every),
+              "hs_accuracy": acc(d_hs, every), "fused_accuracy": acc(d_hog + d_hs, every),
+              "per_kind": {}}
+    for k, name in enumerate(KINDS):
+        sel = crops.kind == k
+        if sel.any():
+            report["per_kind"][name] = {"n": int(sel.sum()), "hog": acc(d_hog, sel),
+                                        "hs": acc(d_hs, sel), "fused": acc(d_hog + d_hs, sel)}
+    return report
+
+
+def proposal_report(scenes: int, views: int, seed: int) -> dict:
+    from envs.crops import MIN_TARGET_BOX_PX, box_iou, mask_boxes, place_view
+    from envs.layout import random_layout, sample_light
+    from envs.scenarios import make_config
+    from envs.world import NUM_ROBOTS, World
+    from perception.proposals import ProposalExtractor
+
+    rng = np.random.default_rng(seed)
+    proposals = ProposalExtractor()
+    per_preset = {}
+    for preset in ("clear", "lookalikes", "occlusion", "illumination", "hard"):
+        cfg = make_config(preset)
+        world = World(cfg)
+        hits = total = 0
+        for i in range(scenes):
+            world.build(random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + i),
+                                      NUM_ROBOTS))
+            for _ in range(views):
+                if not place_view(world, rng, 0):
+                    continue
+                light = sample_light(cfg, rng) if cfg.light_mode != "fixed" else \
+                    world.layout.lights[0]
+                rgb, seg = world.camera.render(world.client, world.camera_pose(0), light)
+                box = mask_boxes(seg, [world.body_ids[0]]).get(world.body_ids[0])
+                if box is None or box[2] < MIN_TARGET_BOX_PX[0] or box[3] < MIN_TARGET_BOX_PX[1]:
+                    continue
+                if world.visible_fraction(0) < 0.5:
+                    continue
+                total += 1
+                boxes = proposals(rgb)
+                hits += bool(len(boxes) and box_iou(boxes, box).max() >= 0.5)
+        world.close()
+        per_preset[preset] = {"targets": total, "recall": hits / max(total, 1)}
+    n = sum(v["targets"] for v in per_preset.values())
+    recall = sum(v["recall"] * v["targets"] for v in per_preset.values()) / max(n, 1)
+    return {"proposal_recall": recall, "proposal_targets": n, "proposal_recall_per_preset":
+            per_preset}
+
+
+def _follow_command(world, standoff_m: float = 1.4) -> np.ndarray:
+    """Ground-truth pursuit for robot 0 (evaluation only), others stay."""
+    x, y, yaw = world.robot_poses[0]
+    tx, ty, _ = world.object_poses[0]
+    err = float(np.arctan2(np.sin(np.arctan2(ty - y, tx - x) - yaw),
+                           np.cos(np.arctan2(ty - y, tx - x) - yaw)))
+    dist = float(np.hypot(tx - x, ty - y))
+    commands = np.zeros((3, 2))
+    commands[0] = (np.clip(1.2 * (dist - standoff_m), -0.6, 0.8), np.clip(2.0 * err, -1, 1))
+    return commands
+
+
+def tracking_report(models, sequences: int, frames: int, seed: int) -> dict:
+    from envs.crops import mask_boxes, place_view
+    from envs.layout import random_layout, sample_light
+    from envs.scenarios import make_config
+    from envs.world import NUM_ROBOTS, World
+    from perception.pipeline import RobotPerception
+
+    rng = np.random.default_rng(seed)
+    cfg = make_config("hard")
+    world = World(cfg)
+    perception = RobotPerception(models)
+    ious, errors, perc_ms, render_ms = [], [], [], []
+    for s in range(sequences):
+        world.build(random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + 500 + s),
+                                  NUM_ROBOTS))
+        target = world.body_ids[0]
+        started = False
+        for _ in range(20):  # a start view where the target is well visible
+            place_view(world, rng, 0, distance_range_m=(1.0, 2.5))
+            rgb, seg = world.camera.render(world.client, world.camera_pose(0),
+                                           world.layout.lights[0])
+            box = mask_boxes(seg, [target]).get(target)
+            if box is not None and box[2] >= 10 and box[3] >= 8 and world.visible_fraction(0) > 0.8:
+                started = True
+                break
+        if not started:
+            continue
+        light_a, light_b = sample_light(cfg, rng), sample_light(cfg, rng)
+        perception.reset()
+        perception.start_tracking(rgb, np.asarray(box, dtype=np.float64))
+        for f in range(1, frames):
+            world.move_robots(_follow_command(world))
+            world.advance_objects()
+            light = _lerp_light(light_a, light_b, f / (frames - 1))
+            t0 = time.perf_counter()
+            rgb, seg = world.camera.render(world.client, world.camera_pose(0), light)
+            t1 = time.perf_counter()
+            m = perception.measure(rgb)
+            t2 = time.perf_counter()
+            render_ms.append(1000 * (t1 - t0))
+            perc_ms.append(1000 * (t2 - t1))
+            gt = mask_boxes(seg, [target]).get(target)
+            if gt is None:
+                continue
+            if m.tracked_index is None:  # the tracker's box left the image
+                ious.append(0.0)
+                errors.append(float("inf"))
+                continue
+            pred = m.boxes[m.tracked_index]
+            ix = max(0.0, min(pred[0] + pred[2], gt[0] + gt[2]) - max(pred[0], gt[0]))
+            iy = max(0.0, min(pred[1] + pred[3], gt[1] + gt[3]) - max(pred[1], gt[1]))
+            inter = ix * iy
+            ious.append(inter / (pred[2] * pred[3] + gt[2] * gt[3] - inter))
+            errors.append(float(np.hypot(pred[0] + pred[2] / 2 - gt[0] - gt[2] / 2,
+                                         pred[1] + pred[3] / 2 - gt[1] - gt[3] / 2)))
+    world.close()
+    auc, precision = otb_scores(np.asarray(ious), np.asarray(errors))
+    return {"kcf_success_auc": auc, "kcf_precision_20px": precision,
+            "kcf_frames": len(ious), "perception_ms_per_frame": float(np.mean(perc_ms)),
+            "render_ms_per_frame": float(np.mean(render_ms)),
+            "perception_to_render_ratio": float(np.mean(perc_ms) / np.mean(render_ms))}
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="python -m perception.evaluate",
+                                     description="Evaluate perception on held-out scenes.")
+    parser.add_argument("--json", type=Path, required=True, help="output JSON file")
+    parser.add_argument("--scenes", type=int, default=40)
+    parser.add_argument("--views", type=int, default=10)
+    parser.add_argument("--sequences", type=int, default=12)
+    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--models", type=Path, default=None, help="model directory")
+    args = parser.parse_args(argv)
+    for name in ("scenes", "views", "sequences"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be >= 1, got {getattr(args, name)}")
+    if args.frames < 2:
+        parser.error(f"--frames must be >= 2, got {args.frames}")
+    if not args.json.parent.exists():
+        parser.error(f"--json: directory {str(args.json.parent)!r} does not exist")
+    return args
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = parse_args(argv)
+    from perception.models import load_models
+
+    models = load_models(args.models)
+    t0 = time.perf_counter()
+    report = classifier_report(models, args.scenes, args.views, args.seed)
+    report.update(proposal_report(max(1, args.scenes // 4), args.views, args.seed + 1))
+    report.update(tracking_report(models, args.sequences, args.frames, args.seed + 2))
+    report["eval_seconds"] = time.perf_counter() - t0
+    report["eval_scene_base"] = EVAL_SCENE_BASE
+    args.json.write_text(json.dumps(report, indent=2))
+    for key in ("hog_accuracy", "hs_accuracy", "fused_accuracy", "proposal_recall",
+                "kcf_success_auc", "kcf_precision_20px", "perception_ms_per_frame",
+                "render_ms_per_frame", "perception_to_render_ratio"):
+        print(f"{key:>28}: {report[key]:.3f}")
+    print("per kind (accuracy hog / hs / fused):", file=sys.stderr)
+    for name, row in report["per_kind"].items():
+        print(f"{name:>28}: {row['hog']:.3f} / {row['hs']:.3f} / {row['fused']:.3f} "
+              f"(n={row['n']})")
+    return report
+
+
+if __name__ == "__main__":
+    main()
+

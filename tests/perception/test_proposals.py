@@ -1,0 +1,82 @@
+import inspect
+
+import numpy as np
+import pytest
+
+from perception.pipeline import RobotPerception, clip_box
+from perception.proposals import ProposalConfig, ProposalExtractor
+
+
+def _scene(light=(1.0, 1.0, 1.0), scale=1.0):
+    """A non-square synthetic frame: white sky, beige wall, grey floor, a red car-like
+    block and a blue block, lit by a tinted, scaled light."""
+    img = np.zeros((96, 128, 3), np.float64)
+    img[:30] = 255
+    img[30:45] = (200, 194, 184)
+    img[45:] = (130, 130, 128)
+    img[50:64, 20:50] = (215, 30, 25)
+    img[52:66, 80:100] = (30, 60, 210)
+    img[30:] *= np.asarray(light) * scale
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _contains(boxes, box):
+    return any(np.allclose(b[:3], box[:3], atol=1) and abs(b[3] - box[3]) <= 4 for b in boxes)
+
+
+@pytest.mark.parametrize("light, scale", [((1, 1, 1), 1.0), ((1.0, 0.75, 0.7), 0.8),
+                                          ((0.7, 0.85, 1.0), 0.5), ((1, 1, 1), 1.3)])
+def test_finds_the_coloured_objects_under_changed_light(light, scale):
+    boxes = ProposalExtractor()(_scene(light, scale))
+    assert len(boxes) == 2
+    assert _contains(boxes, (20, 50, 30, 14))
+    assert _contains(boxes, (80, 52, 20, 14))
+
+
+def test_adjacent_objects_of_different_hue_stay_apart():
+    img = _scene()
+    img[50:64, 50:70] = (240, 220, 20)  # yellow block touching the red one
+    boxes = ProposalExtractor()(img)
+    assert _contains(boxes, (20, 50, 30, 14)) and _contains(boxes, (50, 50, 20, 14))
+
+
+def test_background_only_gives_no_box_and_input_is_the_image_only():
+    img = _scene()
+    img[45:] = (130, 130, 128)
+    assert len(ProposalExtractor()(img)) == 0
+    params = list(inspect.signature(ProposalExtractor.__call__).parameters)
+    assert params == ["self", "image"]
+
+
+def test_bad_input_and_config():
+    with pytest.raises(ValueError, match="image must be"):
+        ProposalExtractor()(np.zeros((10, 10), np.uint8))
+    with pytest.raises(ValueError, match="min_saturation"):
+        ProposalConfig(min_saturation=300)
+
+
+def test_clip_box():
+    assert np.allclose(clip_box(np.array([-5.0, 10, 20, 10]), 128, 96), [0, 10, 15, 10])
+    assert clip_box(np.array([130.0, 10, 20, 10]), 128, 96) is None
+
+
+def test_pipeline_scores_batched_equals_per_box(tmp_path):
+    from perception.classifier import LinearScoreModel
+    from perception.features import HOG_DIM, HS_DIM, feature_parameters
+
+    rng = np.random.default_rng(0)
+    hog = LinearScoreModel(rng.normal(size=HOG_DIM), 0.1, 1.5, -0.2, "hog",
+                           feature_parameters("hog"))
+    hs = LinearScoreModel(rng.normal(size=HS_DIM), -0.3, 2.0, 0.1, "hs",
+                          feature_parameters("hs"))
+    perception = RobotPerception((hog, hs))
+    img = _scene()
+    m = perception.measure(img)
+    assert m.tracked_index is None and m.tracking_confidence == 0.0
+    for i, box in enumerate(m.boxes):
+        single = perception.score(img, box[None, :], perception.proposals.last_hsv)
+        assert np.allclose(single[0], m.scores[i])
+    perception.start_tracking(img, m.boxes[0])
+    m2 = perception.measure(img)
+    assert m2.tracked_index == len(m2.boxes) - 1
+    assert 0.5 < m2.tracking_confidence <= 1.0
