@@ -187,7 +187,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """Render, perceive (image only), fuse; then ground truth for reward and info."""
         world = self._world
         self._frames = [world.render(j) for j in range(NUM_ROBOTS)]
-        self._measurements = [p.measure(f.rgb) for p, f in zip(self._perception, self._frames, strict=True)]
+        self._measurements = [p.measure(f.rgb)
+                              for p, f in zip(self._perception, self._frames, strict=True)]
         robot_measurements = []
         for frame, m in zip(self._frames, self._measurements, strict=True):
             ground = boxes_to_ground(m.boxes, world.camera.model, frame.pose) if len(m.boxes) \
