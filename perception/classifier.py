@@ -35,7 +35,7 @@ from perception.features import HOG_DIM, HS_DIM, feature_parameters
 
 __all__ = ["MODEL_FORMAT_VERSION", "LinearScoreModel", "train_linear_svm"]
 
-MODEL_FORMAT_VERSION: int = 1
+MODEL_FORMAT_VERSION: int = 2
 """Version of the ``.npz`` layout written by ``LinearScoreModel.save``."""
 
 _NAME_LEN = 32  # fixed width of the unicode arrays in a model file
@@ -50,6 +50,8 @@ _MODEL_KEYS = (
     "dim",
     "param_names",
     "param_values",
+    "landmarks",
+    "gamma",
 )
 
 
@@ -73,8 +75,27 @@ class LinearScoreModel:
     platt_b: float
     feature: str
     feature_params: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    landmarks: NDArray[np.float32] | None = None
+    gamma: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.landmarks is not None:
+            marks = np.array(self.landmarks, dtype=np.float32)
+            if marks.ndim != 2 or marks.shape[0] != np.asarray(self.weights).size \
+                    or not np.isfinite(marks).all():
+                raise ValueError(
+                    f"landmarks must be a finite (M, D) array with M = len(weights) = "
+                    f"{np.asarray(self.weights).size}, got shape {marks.shape}")
+            if isinstance(self.gamma, bool) or not (math.isfinite(self.gamma) and self.gamma > 0):
+                raise ValueError(f"gamma must be a finite number > 0 with landmarks, "
+                                 f"got {self.gamma!r}")
+            marks.setflags(write=False)
+            object.__setattr__(self, "landmarks", marks)
+            # Converted once: the product runs in float64 on every call.
+            object.__setattr__(self, "_landmarks_t",
+                               np.ascontiguousarray(marks.T, dtype=np.float64))
+            object.__setattr__(self, "_landmark_sq", (marks.astype(np.float64) ** 2).sum(axis=1))
+            object.__setattr__(self, "gamma", float(self.gamma))
         weights = np.array(self.weights, dtype=np.float64)  # private copy
         if weights.ndim != 1 or weights.size == 0:
             raise ValueError(f"weights must be a non-empty 1-D array, got shape {weights.shape}")
@@ -99,9 +120,9 @@ class LinearScoreModel:
                 f"got {self.feature!r}"
             )
         known_dim = _KNOWN_DIMS.get(self.feature)
-        if known_dim is not None and weights.size != known_dim:
+        if known_dim is not None and self.dim != known_dim:
             raise ValueError(
-                f"weights has {weights.size} entries but feature {self.feature!r} "
+                f"the model takes {self.dim} features but feature {self.feature!r} "
                 f"has dimension {known_dim}"
             )
         params: dict[str, float] = {}
@@ -118,7 +139,9 @@ class LinearScoreModel:
     @property
     def dim(self) -> int:
         """Feature dimension D."""
-        return int(self.weights.size)
+        if self.landmarks is not None:
+            return int(self.landmarks.shape[1])
+        return int(np.asarray(self.weights).size)
 
     def _check_x(self, x: ArrayLike) -> NDArray[Any]:
         arr = np.asarray(x)
@@ -130,8 +153,18 @@ class LinearScoreModel:
         return arr
 
     def margin(self, x: ArrayLike) -> NDArray[np.float64]:
-        """SVM margins ``X @ weights + bias`` of ``X`` ``(N, D)``, shape ``(N,)``."""
-        return self._check_x(x) @ self.weights + self.bias
+        """SVM margins of ``X`` ``(N, D)``, shape ``(N,)``: ``X @ weights + bias``, or with
+        landmarks ``K @ weights + bias`` where ``K[n, m] = exp(-gamma ||x_n - l_m||^2)``
+        (an RBF kernel map; still one matrix product for the whole batch)."""
+        xa = self._check_x(x)
+        if self.landmarks is None:
+            return xa @ self.weights + self.bias
+        x64 = xa.astype(np.float64, copy=False)
+        sq = (x64 * x64).sum(axis=1)[:, None] + self._landmark_sq[None, :]
+        sq -= 2.0 * (x64 @ self._landmarks_t)
+        np.maximum(sq, 0.0, out=sq)
+        sq *= -self.gamma
+        return np.exp(sq, out=sq) @ self.weights + self.bias
 
     def probability(self, x: ArrayLike) -> NDArray[np.float64]:
         """Calibrated ``P(target | x)`` of ``X`` ``(N, D)``, shape ``(N,)``."""
@@ -181,6 +214,9 @@ class LinearScoreModel:
             "dim": np.array(self.dim, dtype=np.int64),
             "param_names": np.array(names, dtype=f"<U{_NAME_LEN}"),
             "param_values": np.array([self.feature_params[n] for n in names], dtype=np.float64),
+            "landmarks": np.zeros((0, 0), np.float32) if self.landmarks is None
+            else self.landmarks,
+            "gamma": np.array(self.gamma, dtype=np.float64),
         }
         tmp = f"{path}.tmp{os.getpid()}"
         try:
@@ -262,7 +298,19 @@ class LinearScoreModel:
         if not np.isfinite(weights).all():
             raise ValueError("key 'weights' contains non-finite values")
         stored_dim = _scalar(raw, "dim", "iu")
-        if stored_dim != weights.size:
+        landmarks = raw["landmarks"]
+        if landmarks.dtype.kind != "f" or landmarks.ndim != 2:
+            raise ValueError(f"key 'landmarks' must be a 2-D float array, got dtype "
+                             f"{landmarks.dtype} and shape {landmarks.shape}")
+        gamma = float(_scalar(raw, "gamma", "f"))
+        kernel = landmarks.size > 0
+        if kernel:
+            if landmarks.shape != (weights.size, stored_dim) or not np.isfinite(landmarks).all():
+                raise ValueError(f"key 'landmarks' must be finite with shape ({weights.size}, "
+                                 f"{stored_dim}), got shape {landmarks.shape}")
+            if not (math.isfinite(gamma) and gamma > 0):
+                raise ValueError(f"key 'gamma' is {gamma}, expected a finite number > 0")
+        elif stored_dim != weights.size:
             raise ValueError(
                 f"key 'dim' is {stored_dim} but key 'weights' has {weights.size} entries"
             )
@@ -316,6 +364,8 @@ class LinearScoreModel:
             platt_b=scalars["platt_b"],
             feature=name,
             feature_params=params,
+            landmarks=landmarks.astype(np.float32) if kernel else None,
+            gamma=gamma if kernel else 0.0,
         )
 
 
@@ -602,3 +652,47 @@ def fit_linear_svm(
     params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
     return LinearScoreModel(weights=weights, bias=bias, platt_a=1.0, platt_b=0.0,
                             feature=feature, feature_params=params)
+
+
+def fit_kernel_svm(
+    x: ArrayLike, y: ArrayLike, *, seed: int, C: float = 0.05, feature: str,
+    n_landmarks: int = 300, gamma_scale: float = 2.0, max_iter: int = 5000
+) -> LinearScoreModel:
+    """A linear SVM on a Nystroem approximation of the RBF kernel (scikit-learn's
+    ``Nystroem``), folded into one landmark model: ``margin = K(x, L) @ w + b``.
+
+    ``gamma = gamma_scale / (2 * total variance of x)``; the map's normalisation and the
+    standardisation of the mapped features are folded into ``w`` and ``b``, so scoring is one
+    matrix product with the landmarks plus one with ``w``. The sigmoid is provisional
+    (``a = 1, b = 0``): call :func:`calibrate` on held-out data.
+    """
+    import warnings
+
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.kernel_approximation import Nystroem
+    from sklearn.svm import LinearSVC
+
+    xa = np.asarray(x, dtype=np.float64)
+    if xa.ndim != 2 or xa.shape[0] < n_landmarks:
+        raise ValueError(f"X must be (N, D) with N >= n_landmarks={n_landmarks}, "
+                         f"got shape {xa.shape}")
+    y01 = _labels_to_01(y, xa.shape[0])
+    if np.bincount(y01, minlength=2).min() == 0:
+        raise ValueError("y must contain both classes")
+    gamma = float(gamma_scale / (2.0 * max(xa.var(axis=0).sum(), 1e-12)))
+    mapper = Nystroem(gamma=gamma, n_components=n_landmarks, random_state=int(seed)).fit(xa)
+    phi = mapper.transform(xa)
+    mean, scale = phi.mean(axis=0), phi.std(axis=0)
+    scale[scale < 1e-12] = 1.0
+    svm = LinearSVC(C=C, dual="auto", random_state=int(seed), max_iter=max_iter)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        svm.fit((phi - mean) / scale, y01)
+    w_phi = svm.coef_.ravel() / scale
+    bias = float(svm.intercept_[0]) - float(w_phi @ mean)
+    # phi = K(x, L) @ normalization_.T, so phi @ w_phi = K @ (normalization_.T @ w_phi).
+    weights = mapper.normalization_.T @ w_phi
+    params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
+    return LinearScoreModel(weights=weights, bias=bias, platt_a=1.0, platt_b=0.0,
+                            feature=feature, feature_params=params,
+                            landmarks=mapper.components_.astype(np.float32), gamma=gamma)

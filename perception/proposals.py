@@ -72,6 +72,10 @@ class ProposalExtractor:
         self.config = config or ProposalConfig()
         k = self.config.close_px
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+        # Hue -> sector, sectors centred on hue 0 (red wraps around 0/180).
+        bins = self.config.hue_bins
+        hue = np.arange(256)
+        self._sector_lut = ((((hue + 90 // bins) % 180) * bins) // 180).astype(np.uint8)
         self.last_hsv: NDArray[np.uint8] | None = None
 
     def __call__(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
@@ -94,18 +98,16 @@ class ProposalExtractor:
         h, w = image.shape[:2]
         hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
         self.last_hsv = hsv
-        hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-        sky = np.all(image >= cfg.sky_level, axis=2)
-        fg = (sat >= cfg.min_saturation) & (val >= cfg.min_value) & ~sky
-        if not fg.any():
-            return np.zeros((0, 4))
-        half = 90 // cfg.hue_bins
-        sector = (((hue.astype(np.int32) + half) % 180) * cfg.hue_bins) // 180
+        fg = cv2.inRange(hsv, (0, cfg.min_saturation, cfg.min_value), (180, 255, 255))
+        sky = cv2.inRange(image, (cfg.sky_level,) * 3, (255, 255, 255))
+        cv2.bitwise_and(fg, cv2.bitwise_not(sky), dst=fg)
+        sector = cv2.LUT(hsv[..., 0], self._sector_lut)
+        counts = np.bincount(sector[fg > 0], minlength=cfg.hue_bins)
         boxes = []
-        for b in np.unique(sector[fg]):
-            mask = (fg & (sector == b)).astype(np.uint8)
+        for b in np.flatnonzero(counts >= cfg.min_area_px):
+            mask = cv2.bitwise_and(fg, cv2.inRange(sector, int(b), int(b)))
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._kernel)
-            n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+            _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
             for x, y, bw, bh, area in stats[1:]:
                 if area >= cfg.min_area_px:
                     boxes.append((x, y, bw, bh, area))

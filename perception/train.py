@@ -11,8 +11,9 @@ HOG and one on the H-S histogram, calibrates them, reports accuracy on held-out 
 
 Each SVM learns what its feature can see: HOG separates the target's shape (the target, its
 same-shape twins and near twins) from other shapes; H-S separates the target's colour (the
-target and its same-colour twins) from other colours. Each is then calibrated (Platt, on
-the last quarter of the training scenes) as evidence *for the target*, at equal priors:
+target and its same-colour twins) from other colours. Each is then calibrated (Platt, on the
+target and look-alike crops of the last quarter of the training scenes) as evidence *for
+the target*, at equal priors:
 a car-shaped look-alike gets a mildly positive HOG score and a strongly negative H-S score,
 so the equal-weight sum of the two (eq. 1) vetoes every look-alike that one feature can
 recognise. Training the HOG SVM directly on "target vs all" would ask it to separate shape
@@ -32,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from perception.classifier import calibrate, fit_linear_svm
+from perception.classifier import calibrate, fit_kernel_svm, fit_linear_svm
 from perception.models import DEFAULT_MODEL_DIR
 
 TRAIN_SCENE_BASE = 10_000
@@ -42,6 +43,7 @@ FIT_FRACTION = 0.75
 # as evidence for the target (see ``perception.classifier.calibrate``).
 SAME_SHAPE_KINDS = ("target", "shape_twin", "near_twin")  # HOG: "has the target's shape"
 SAME_COLOUR_KINDS = ("target", "colour_twin")  # H-S: "has the target's colour"
+CALIBRATION_KINDS = ("target", "shape_twin", "colour_twin", "near_twin")
 VALIDATION_SCENE_BASE = 50_000
 # Evaluation scenes (perception.evaluate, agents.evaluate defaults) start at 900_000.
 
@@ -56,6 +58,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--views", type=int, default=10, help="camera views per scene (>= 1)")
     parser.add_argument("--validation-scenes", type=int, default=60, help="held-out scenes")
     parser.add_argument("--C", type=float, default=0.05, help="SVM regularisation (> 0)")
+    parser.add_argument("--landmarks", type=int, default=300,
+                        help="landmarks of the HOG SVM's RBF map (>= 10)")
     parser.add_argument("--out", type=Path, default=DEFAULT_MODEL_DIR, help="output directory")
     args = parser.parse_args(argv)
     if args.scenes < 2:
@@ -64,6 +68,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error(f"--views must be >= 1, got {args.views}")
     if args.validation_scenes < 1:
         parser.error(f"--validation-scenes must be >= 1, got {args.validation_scenes}")
+    if args.landmarks < 10:
+        parser.error(f"--landmarks must be >= 10, got {args.landmarks}")
     if not args.C > 0:
         parser.error(f"--C must be > 0, got {args.C}")
     return args
@@ -87,12 +93,21 @@ def main(argv: list[str] | None = None) -> dict:
     t1 = time.perf_counter()
     car_shaped = [KINDS.index(k) for k in SAME_SHAPE_KINDS]
     target_coloured = [KINDS.index(k) for k in SAME_COLOUR_KINDS]
-    hog = fit_linear_svm(fit.hog, np.isin(fit.kind, car_shaped), seed=args.seed, C=args.C,
-                         feature="hog")
+    # HOG: a linear SVM on an RBF (Nystroem) map; a plain linear HOG SVM separates the
+    # target's shape from same-colour twins clearly worse (held-out ROC AUC 0.94 vs 0.98).
+    hog = fit_kernel_svm(fit.hog, np.isin(fit.kind, car_shaped), seed=args.seed, C=args.C,
+                         feature="hog", n_landmarks=args.landmarks)
     hs = fit_linear_svm(fit.hs, np.isin(fit.kind, target_coloured), seed=args.seed,
                         C=args.C * 20, feature="hs")
-    hog = calibrate(hog, cal.hog, cal.label)
-    hs = calibrate(hs, cal.hs, cal.label)
+    # Calibrate on the population the fused vote must tell apart: the target and its
+    # look-alikes. Easy negatives (occluders, robots, background) would make the target's
+    # colour or shape look rarer among negatives than it is among the look-alikes, inflate
+    # the positive evidence of each feature and let one feature's "yes" outvote the other
+    # feature's "no" (measured: fused held-out accuracy 0.92 with every crop, 0.95 with
+    # look-alikes only).
+    hard = np.isin(cal.kind, [KINDS.index(k) for k in CALIBRATION_KINDS])
+    hog = calibrate(hog, cal.hog[hard], cal.label[hard])
+    hs = calibrate(hs, cal.hs[hard], cal.label[hard])
     t_train = time.perf_counter() - t1
     args.out.mkdir(parents=True, exist_ok=True)
     hog.save(args.out / "hog.npz")

@@ -261,7 +261,7 @@ def _rewrite(path: Path, drop: tuple[str, ...] = (), **changes) -> None:
     [
         ({"drop": ("platt_a",)}, r"missing key\(s\) \['platt_a'\]"),
         ({"extra": lambda a: np.zeros(2)}, r"unexpected key\(s\) \['extra'\]"),
-        ({"format_version": lambda a: np.array(99)}, "'format_version' is 99, expected 1"),
+        ({"format_version": lambda a: np.array(99)}, "'format_version' is 99, expected 2"),
         ({"format_version": lambda a: np.array(1.0)}, "'format_version' must be an integer"),
         ({"weights": lambda a: a.astype(np.int64)}, "'weights' must be a non-empty 1-D float"),
         ({"weights": lambda a: a.reshape(2, -1)}, "'weights' must be a non-empty 1-D float"),
@@ -298,3 +298,27 @@ def test_mismatch_with_caller_expectations_raises(model: LinearScoreModel, tmp_p
 def test_known_feature_with_wrong_dimension_is_refused(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="dimension 128"):
         LinearScoreModel(np.ones(5), 0.0, 1.0, 0.0, "hs")
+
+
+def test_kernel_model_scores_equal_the_per_row_reference(tmp_path) -> None:
+    """RBF-map model: the batched score equals exp(-gamma ||x - l||^2) summed by hand."""
+    rng = np.random.default_rng(3)
+    landmarks = rng.random((7, 12)).astype(np.float32)
+    weights = rng.normal(size=7)
+    model = LinearScoreModel(weights, -0.2, 1.3, 0.1, "custom", {}, landmarks, 0.8)
+    x = rng.random((5, 12))
+    expected = []
+    for row in x:
+        k = [np.exp(-0.8 * np.sum((row - lm.astype(np.float64)) ** 2)) for lm in landmarks]
+        margin = float(np.dot(k, weights)) - 0.2
+        expected.append(2.0 / (1.0 + np.exp(-(1.3 * margin + 0.1))) - 1.0)
+    np.testing.assert_allclose(model.score(x), expected, atol=1e-12)
+    assert model.dim == 12
+    path = tmp_path / "k.npz"
+    model.save(path)
+    again = LinearScoreModel.load(path)
+    np.testing.assert_array_equal(again.score(x), model.score(x))
+    with pytest.raises(ValueError, match="landmarks must be"):
+        LinearScoreModel(weights[:3], 0.0, 1.0, 0.0, "custom", {}, landmarks, 0.8)
+    with pytest.raises(ValueError, match="gamma must be"):
+        LinearScoreModel(weights, 0.0, 1.0, 0.0, "custom", {}, landmarks, 0.0)
