@@ -123,6 +123,10 @@ class EnvConfig:
     # Fusion (Algorithm 1).
     fusion_mode: str = "adaptive"
     sigma: float = 0.3
+    # Candidates of different robots within this distance are one world region; the
+    # projection of a box 3 m away is uncertain by about 0.3 m per pixel.
+    association_radius_m: float = 1.0
+    gate_radius_m: float = 1.5
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str):
@@ -170,6 +174,8 @@ class EnvConfig:
                              f"string, got {self.model_dir!r}")
         _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
         _check_range("sigma", self.sigma, 0.0, 100.0)
+        _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)
+        _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

@@ -27,6 +27,7 @@ from envs.layout import OCCLUDER_KINDS, random_layout, sample_light
 from envs.scenarios import make_config
 from envs.world import NUM_ROBOTS, World
 from perception.features import extract_features
+from perception.pipeline import box_iou as _box_iou
 from perception.proposals import ProposalExtractor
 
 KINDS = ("target", "shape_twin", "colour_twin", "near_twin", "occluder", "robot", "background")
@@ -48,13 +49,9 @@ class CropSet:
         return len(self.label)
 
 
-def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def box_iou(a: np.ndarray, b) -> np.ndarray:
     """IoU of boxes (x, y, w, h): ``a`` (N, 4) against one box ``b`` (4,)."""
-    a = np.atleast_2d(np.asarray(a, dtype=np.float64))
-    ix = np.clip(np.minimum(a[:, 0] + a[:, 2], b[0] + b[2]) - np.maximum(a[:, 0], b[0]), 0, None)
-    iy = np.clip(np.minimum(a[:, 1] + a[:, 3], b[1] + b[3]) - np.maximum(a[:, 1], b[1]), 0, None)
-    inter = ix * iy
-    return inter / np.maximum(a[:, 2] * a[:, 3] + b[2] * b[3] - inter, 1e-9)
+    return _box_iou(np.atleast_2d(np.asarray(a, dtype=np.float64)), np.asarray(b, np.float64))
 
 
 def mask_boxes(seg: np.ndarray, ids: list[int]) -> dict[int, tuple[int, int, int, int]]:

@@ -24,6 +24,25 @@ from perception.pipeline import FrameMeasurement, RobotPerception
 
 # A team decision within this distance of the true target is "on the target".
 ON_TARGET_RADIUS_M = 0.5
+# Geometry of candidate boxes -> world points (no ground truth): the bottom edge of a
+# coloured object's box is about this high (car bodies start above the wheels' centres),
+# and the object's centre lies about this far behind its visible front along the ray.
+CONTACT_HEIGHT_M = 0.05
+OBJECT_HALF_DEPTH_M = 0.15
+
+
+def candidate_points(boxes: np.ndarray, camera_model, pose) -> np.ndarray:
+    """World (x, y) of candidate boxes: the bottom-centre pixel's ray meets the plane
+    ``z = CONTACT_HEIGHT_M``; the point is then pushed ``OBJECT_HALF_DEPTH_M`` further along
+    the ray's ground direction, from the object's near face to its centre."""
+    if len(boxes) == 0:
+        return np.zeros((0, 2))
+    near = boxes_to_ground(boxes, camera_model, pose, ground_z=CONTACT_HEIGHT_M)
+    eye = np.asarray(pose.eye_xyz[:2], dtype=np.float64)
+    direction = near - eye
+    dist = np.linalg.norm(direction, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return near + OBJECT_HALF_DEPTH_M * direction / dist
 
 AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
 
@@ -65,9 +84,10 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._world = World(self.config)
         models = load_models(self.config.model_dir)
         self._perception = [RobotPerception(models) for _ in range(NUM_ROBOTS)]
-        self._fusion = TeamFusion(FusionConfig(mode=self.config.fusion_mode,
-                                               sigma=self.config.sigma,
-                                               num_robots=NUM_ROBOTS, num_features=2))
+        cfg = self.config
+        self._fusion = TeamFusion(FusionConfig(
+            mode=cfg.fusion_mode, sigma=cfg.sigma, association_radius_m=cfg.association_radius_m,
+            gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2))
         self._measurements: list[FrameMeasurement] = []
         self._fused: FusionOutput | None = None
         self._np_random: np.random.Generator | None = None
@@ -191,8 +211,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
                               for p, f in zip(self._perception, self._frames, strict=True)]
         robot_measurements = []
         for frame, m in zip(self._frames, self._measurements, strict=True):
-            ground = boxes_to_ground(m.boxes, world.camera.model, frame.pose) if len(m.boxes) \
-                else np.zeros((0, 2))
+            ground = candidate_points(m.boxes, world.camera.model, frame.pose)
             robot_measurements.append(RobotMeasurement(
                 m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence))
         self._fused = out = self._fusion.step(robot_measurements)

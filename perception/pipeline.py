@@ -37,6 +37,19 @@ class FrameMeasurement:
     tracking_confidence: float
 
 
+DUPLICATE_IOU = 0.2
+
+
+def box_iou(boxes: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
+    """IoU of each of ``boxes`` (N, 4) with ``box`` (4,), boxes as (x, y, w, h)."""
+    ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], box[0] + box[2])
+                 - np.maximum(boxes[:, 0], box[0]), 0.0, None)
+    iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], box[1] + box[3])
+                 - np.maximum(boxes[:, 1], box[1]), 0.0, None)
+    inter = ix * iy
+    return inter / np.maximum(boxes[:, 2] * boxes[:, 3] + box[2] * box[3] - inter, 1e-12)
+
+
 def clip_box(box: NDArray[np.float64], width: int, height: int,
              min_size_px: float = 2.0) -> NDArray[np.float64] | None:
     """The part of ``box`` (x, y, w, h) inside the image, or None if under ``min_size_px``."""
@@ -97,6 +110,10 @@ class RobotPerception:
             clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
                                image.shape[0])
             if clipped is not None:
+                # The tracked box stands for its object: drop proposals of the same object,
+                # so that each object gives one candidate per robot.
+                if len(boxes):
+                    boxes = boxes[box_iou(boxes, clipped) < DUPLICATE_IOU]
                 boxes = np.vstack([boxes, clipped[None, :]])
                 tracked_index = len(boxes) - 1
         scores = self.score(image, boxes, self.proposals.last_hsv)

@@ -46,7 +46,7 @@ class ProposalConfig:
     close_px: int = 3
     min_area_px: int = 10
     max_boxes: int = 12
-    grow_bottom: float = 0.2
+    grow_bottom: float = 0.0
 
     def __post_init__(self) -> None:
         for name, low, high in (
