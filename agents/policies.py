@@ -1,0 +1,458 @@
+"""Policies for the three robots: a tiny protocol, a registry and the baseline policies.
+
+A policy sees observations only (never ``info`` or ground truth). Each call of
+:meth:`Policy.act` returns one float32 action ``(speed, turn)`` in ``[-1, 1]^2`` per live
+agent.
+
+    >>> import envs
+    >>> from agents.policies import make_policy
+    >>> env = envs.parallel_env("hard", max_cycles=20)
+    >>> obs, _ = env.reset(seed=0)
+    >>> policy = make_policy("heuristic")
+    >>> policy.reset(env, seed=0)
+    >>> while env.agents:
+    ...     obs, *_ = env.step(policy.act(obs))
+
+Names: ``random``, ``static``, ``scripted``, ``heuristic`` (see :data:`POLICIES`); new
+ones are added with :func:`register_policy`. Learned policies (a ``.zip`` path, or the
+name ``pretrained``) go through :func:`load_learned_policy`, the hook for the SB3 loader.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from envs.observations import INDEX
+
+Observations = Mapping[str, np.ndarray]
+Actions = dict[str, np.ndarray]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What the evaluator needs from a policy."""
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Prepare for a new episode of ``env`` (called after ``env.reset``)."""
+
+    def act(self, observations: Observations) -> Actions:
+        """One float32 (2,) action in [-1, 1] per agent in ``observations``."""
+
+
+def _action(speed: float, turn: float) -> np.ndarray:
+    return np.clip(np.array([speed, turn], dtype=np.float32), -1.0, 1.0)
+
+
+# ------------------------------------------------------------------------ baselines
+class RandomPolicy:
+    """Uniform actions in [-1, 1]^2 from a numpy Generator seeded in :meth:`reset`."""
+
+    def __init__(self) -> None:
+        self._rng = np.random.default_rng()
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def act(self, observations: Observations) -> Actions:
+        return {a: self._rng.uniform(-1.0, 1.0, 2).astype(np.float32) for a in observations}
+
+
+class StaticPolicy:
+    """Every robot stands still (zeros)."""
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        pass
+
+    def act(self, observations: Observations) -> Actions:
+        return {a: np.zeros(2, dtype=np.float32) for a in observations}
+
+
+class ScriptedPolicy:
+    """Replays the paper preset's fixed robot motion (``env.layout.robot_script``).
+
+    The script is open loop: row ``t`` is played at the ``t``-th call of :meth:`act`.
+    """
+
+    def __init__(self) -> None:
+        self._script: np.ndarray | None = None
+        self._agents: list[str] = []
+        self._t = 0
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        layout = getattr(env, "layout", None)
+        script = None if layout is None else layout.robot_script
+        if script is None:
+            scenario = getattr(getattr(env, "config", None), "scenario", "?")
+            raise ValueError(
+                f"scripted needs the paper scenario's motion script; scenario {scenario!r} "
+                f"has none (use scenario 'paper', or another policy)"
+            )
+        self._script = np.asarray(script, dtype=np.float32)
+        self._agents = list(env.possible_agents)
+        self._t = 0
+
+    def act(self, observations: Observations) -> Actions:
+        if self._script is None:
+            raise RuntimeError("scripted policy: call reset(env, seed) before act()")
+        if self._t >= len(self._script):
+            raise RuntimeError(
+                f"scripted policy: the motion script has {len(self._script)} steps and is "
+                f"exhausted; reset the env"
+            )
+        row = self._script[self._t]
+        self._t += 1
+        return {
+            a: np.clip(row[self._agents.index(a)], -1.0, 1.0).astype(np.float32)
+            for a in observations
+        }
+
+
+# ------------------------------------------------------------------------- heuristic
+def _wrap(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class HeuristicPolicy:
+    """A hand-written, deterministic controller that uses observations only.
+
+    Per robot, one of three modes:
+
+    - **recover** (after ``collided``): back up, turn in place (further after repeated
+      collisions), drive straight on for a few steps, then resume.
+    - **search** (no shared estimate, none remembered): drive slowly forward while turning;
+      each robot turns its own way with its own phase so the three sweep different places,
+      and steers back toward the arena centre near the walls.
+    - **follow** (shared estimate, or one remembered from the last ``memory_steps`` steps):
+      keep a stand-off distance from the estimate, spread around it so the three views
+      differ, stay clear of teammates, and keep the estimate within the camera's view.
+
+    The follow mode builds a desired velocity in the robot's own frame from three parts:
+    radial (toward/away from the estimate to reach ``standoff_m``), tangential (around the
+    estimate, away from teammates that are less than 120 degrees away in angle around it,
+    so the three settle about 120 degrees apart) and teammate repulsion (closer than
+    ``mate_clearance_m``). A unicycle cannot move sideways, so it drives along that velocity
+    forward or backward, whichever keeps the estimate closer to straight ahead, with the
+    heading clamped to within ``view_fraction`` of the camera's horizontal half field of
+    view from the estimate: the camera keeps seeing the target while the robot shuffles
+    around it.
+
+    Args:
+        standoff_m: Preferred distance to the target estimate.
+        mate_clearance_m: Teammates closer than this push the robot away.
+        memory_steps: Steps a lost estimate is still followed (kept in world coordinates
+            from the robot's own odometry).
+        view_fraction: Largest heading offset from the estimate, as a fraction of the
+            camera's horizontal half field of view.
+    """
+
+    SEARCH_SPEED = 0.35  # normalised forward command while searching
+    SEARCH_TURN = 0.35  # normalised turn command while searching
+    RECOVER_BACK_STEPS = 3  # collision recovery: steps backing up,
+    RECOVER_TURN_STEPS = 4  # steps turning in place per recent collision (0.15 rad each),
+    RECOVER_MAX_TURN_STEPS = 20  # at most about half a turn,
+    RECOVER_DETOUR_STEPS = 5  # then steps driving straight on before resuming
+    STRIKE_WINDOW = 40  # collisions less than this many steps apart escalate the turn
+    WALL_MARGIN = 0.8  # |self_x|, |self_y| beyond this (normalised) count as near a wall
+    SLOT_SPACING_RAD = 2.0 * math.pi / 3.0  # three robots, views 120 degrees apart
+    RADIAL_GAIN = 0.8  # desired radial speed per metre of range error (1/s)
+    TANGENTIAL_SPEED_MPS = 0.3  # tangential speed when a teammate is at the same angle
+    REPULSION_SPEED_MPS = 0.4  # speed away from a teammate at zero distance
+    HEADING_GAIN = 0.6  # fraction of the heading error corrected per step
+
+    def __init__(
+        self,
+        standoff_m: float = 1.2,
+        mate_clearance_m: float = 0.6,
+        memory_steps: int = 20,
+        view_fraction: float = 0.6,
+    ) -> None:
+        for name, value, low in (
+            ("standoff_m", standoff_m, 0.0),
+            ("mate_clearance_m", mate_clearance_m, 0.0),
+            ("view_fraction", view_fraction, 0.0),
+        ):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > low):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if view_fraction > 1.0:
+            raise ValueError(f"view_fraction must be in (0, 1], got {view_fraction!r}")
+        if not (isinstance(memory_steps, int) and memory_steps >= 0):
+            raise ValueError(f"memory_steps must be an integer >= 0, got {memory_steps!r}")
+        self.standoff_m = float(standoff_m)
+        self.mate_clearance_m = float(mate_clearance_m)
+        self.memory_steps = memory_steps
+        self.view_fraction = float(view_fraction)
+        self._agents: list[str] = []
+        self.configure()
+
+    def configure(
+        self,
+        *,
+        arena_x_m: float = 8.0,
+        arena_y_m: float = 6.0,
+        max_speed_mps: float = 0.6,
+        max_turn_rate_radps: float = 1.5,
+        dt_s: float = 0.1,
+        fov_deg: float = 60.0,
+        image_width: int = 128,
+        image_height: int = 96,
+        agents: tuple[str, ...] = ("robot_0", "robot_1", "robot_2"),
+    ) -> None:
+        """Set the robot and arena constants (done by :meth:`reset` from ``env.config``)."""
+        self.arena_x_m, self.arena_y_m = float(arena_x_m), float(arena_y_m)
+        self.diag_m = math.hypot(arena_x_m, arena_y_m)
+        self.max_speed_mps = float(max_speed_mps)
+        self.max_turn_per_step_rad = float(max_turn_rate_radps * dt_s)
+        # fov_deg is vertical; the horizontal half angle follows from the aspect ratio.
+        half_h = math.atan(math.tan(math.radians(fov_deg) / 2) * image_width / image_height)
+        self.max_view_offset_rad = self.view_fraction * half_h
+        self._agents = list(agents)
+        self._t = 0
+        self._recovery: dict[str, list[np.ndarray]] = {a: [] for a in self._agents}
+        self._strikes: dict[str, list[int]] = {a: [] for a in self._agents}
+        self._memory: dict[str, tuple[float, float, int] | None] = {a: None for a in self._agents}
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        c = env.config
+        self.configure(
+            arena_x_m=c.arena_x_m,
+            arena_y_m=c.arena_y_m,
+            max_speed_mps=c.max_speed_mps,
+            max_turn_rate_radps=c.max_turn_rate_radps,
+            dt_s=c.dt_s,
+            fov_deg=c.fov_deg,
+            image_width=c.image_width,
+            image_height=c.image_height,
+            agents=tuple(env.possible_agents),
+        )
+
+    def act(self, observations: Observations) -> Actions:
+        actions = {}
+        for agent, obs in observations.items():
+            j = self._agents.index(agent) if agent in self._agents else 0
+            actions[agent] = self._act_one(agent, j, np.asarray(obs, dtype=np.float64))
+        self._t += 1
+        return actions
+
+    # -- one robot ---------------------------------------------------------------
+    def _act_one(self, agent: str, j: int, o: np.ndarray) -> np.ndarray:
+        if o[INDEX["collided"]] > 0.5:
+            self._start_recovery(agent, backing=o[INDEX["last_speed"]] < 0)
+        plan = self._recovery.setdefault(agent, [])
+        if plan:
+            return plan.pop(0).copy()  # the plan repeats one array object
+        target = self._target_in_own_frame(agent, o)
+        if target is None:
+            return self._search(j, o)
+        return self._follow(o, *target)
+
+    def _start_recovery(self, agent: str, backing: bool) -> None:
+        """Plan a detour after a blocked move: back up, turn away, drive on a little.
+
+        The obstacle is unknown (observations only say that the move was blocked), so the
+        robot turns its own fixed way; each further collision within ``STRIKE_WINDOW``
+        steps turns it further (up to about half a turn) so it gets round larger
+        obstacles. Blocked while backing up, the obstacle is behind: skip the backing up.
+        """
+        j = self._agents.index(agent) if agent in self._agents else 0
+        strikes = self._strikes.get(agent, [])
+        recent = [t for t in strikes if self._t - t <= self.STRIKE_WINDOW]
+        recent.append(self._t)
+        self._strikes[agent] = recent
+        direction = 1.0 if j % 2 == 0 else -1.0
+        turn_steps = min(self.RECOVER_TURN_STEPS * len(recent), self.RECOVER_MAX_TURN_STEPS)
+        plan = [] if backing else [_action(-0.5, 0.0)] * self.RECOVER_BACK_STEPS
+        plan += [_action(0.0, direction)] * turn_steps
+        plan += [_action(0.5, 0.0)] * self.RECOVER_DETOUR_STEPS
+        self._recovery[agent] = plan
+
+    def _target_in_own_frame(self, agent: str, o: np.ndarray) -> tuple[float, float] | None:
+        """(range_m, bearing_rad) of the shared estimate, or of the remembered one."""
+        x, y, yaw = self._own_pose(o)
+        if o[INDEX["has_estimate"]] > 0.5:
+            range_m = float(o[INDEX["estimate_range"]]) * self.diag_m
+            bearing = math.atan2(o[INDEX["estimate_sin_bearing"]], o[INDEX["estimate_cos_bearing"]])
+            # Remember the estimate in world coordinates (own odometry) for when it drops.
+            self._memory[agent] = (
+                x + range_m * math.cos(yaw + bearing),
+                y + range_m * math.sin(yaw + bearing),
+                self._t,
+            )
+            return range_m, bearing
+        memory = self._memory.get(agent)
+        if memory is None or self._t - memory[2] > self.memory_steps:
+            self._memory[agent] = None
+            return None
+        dx, dy = memory[0] - x, memory[1] - y
+        return math.hypot(dx, dy), _wrap(math.atan2(dy, dx) - yaw)
+
+    def _own_pose(self, o: np.ndarray) -> tuple[float, float, float]:
+        x = float(o[INDEX["self_x"]]) * self.arena_x_m / 2
+        y = float(o[INDEX["self_y"]]) * self.arena_y_m / 2
+        yaw = math.atan2(o[INDEX["self_sin_yaw"]], o[INDEX["self_cos_yaw"]])
+        return x, y, yaw
+
+    def _search(self, j: int, o: np.ndarray) -> np.ndarray:
+        sx, sy = float(o[INDEX["self_x"]]), float(o[INDEX["self_y"]])
+        if max(abs(sx), abs(sy)) > self.WALL_MARGIN:
+            # Near a wall: turn toward the arena centre, slowing down while facing away.
+            _, _, yaw = self._own_pose(o)
+            to_centre = _wrap(math.atan2(-sy * self.arena_y_m, -sx * self.arena_x_m) - yaw)
+            speed = self.SEARCH_SPEED * max(0.0, math.cos(to_centre))
+            return _action(speed, self._turn_command(to_centre))
+        # Robot j sweeps one way (alternating) with its own phase, 120 degrees apart.
+        direction = 1.0 if j % 2 == 0 else -1.0
+        phase = self.SLOT_SPACING_RAD * j
+        turn = direction * self.SEARCH_TURN * (1.0 + 0.5 * math.sin(0.05 * self._t + phase))
+        return _action(self.SEARCH_SPEED, turn)
+
+    def _mates(self, o: np.ndarray) -> list[tuple[float, float]]:
+        """Teammates' positions (metres) in the robot's own frame."""
+        return [
+            (
+                float(o[INDEX[f"mate{k}_dx"]]) * self.diag_m,
+                float(o[INDEX[f"mate{k}_dy"]]) * self.diag_m,
+            )
+            for k in (1, 2)
+        ]
+
+    def _follow(self, o: np.ndarray, range_m: float, bearing: float) -> np.ndarray:
+        # Everything below is in the robot's own frame (x forward, y left).
+        ux, uy = math.cos(bearing), math.sin(bearing)  # unit vector robot -> target
+        tx, ty = range_m * ux, range_m * uy  # target position
+        ccw_x, ccw_y = uy, -ux  # direction of moving counter-clockwise around the target
+        own_angle = math.atan2(-ty, -tx)  # own angle seen from the target
+        # Radial: reach the stand-off distance.
+        radial = float(
+            np.clip(
+                self.RADIAL_GAIN * (range_m - self.standoff_m),
+                -self.max_speed_mps,
+                self.max_speed_mps,
+            )
+        )
+        vx, vy = radial * ux, radial * uy
+        # Tangential: move away (in angle around the target) from teammates closer than the
+        # slot spacing; the push fades to 0 at 120 degrees, so three robots settle evenly.
+        push = 0.0
+        for mx, my in self._mates(o):
+            delta = _wrap(own_angle - math.atan2(my - ty, mx - tx))
+            gap = max(0.0, self.SLOT_SPACING_RAD - abs(delta)) / self.SLOT_SPACING_RAD
+            push += (1.0 if delta >= 0 else -1.0) * gap
+        push = float(np.clip(push, -1.0, 1.0))
+        vx += self.TANGENTIAL_SPEED_MPS * push * ccw_x
+        vy += self.TANGENTIAL_SPEED_MPS * push * ccw_y
+        # Teammate repulsion (closer than the clearance).
+        for mx, my in self._mates(o):
+            distance = math.hypot(mx, my)
+            if 1e-6 < distance < self.mate_clearance_m:
+                strength = self.REPULSION_SPEED_MPS * (1.0 - distance / self.mate_clearance_m)
+                vx -= strength * mx / distance
+                vy -= strength * my / distance
+        speed_mps = math.hypot(vx, vy)
+        if speed_mps < 1e-6:
+            return _action(0.0, self._turn_command(bearing))
+        # Drive along the desired velocity forward or backward, whichever keeps the target
+        # nearer to straight ahead, with the heading clamped so the target stays in view.
+        along = math.atan2(vy, vx)
+        backward = _wrap(along + math.pi)
+        heading = (
+            along if abs(_wrap(along - bearing)) <= abs(_wrap(backward - bearing)) else backward
+        )
+        offset = float(
+            np.clip(_wrap(heading - bearing), -self.max_view_offset_rad, self.max_view_offset_rad)
+        )
+        heading = bearing + offset
+        # Forward command: the desired velocity's projection on the current heading (x axis).
+        speed = float(np.clip(vx / self.max_speed_mps, -1.0, 1.0))
+        return _action(speed, self._turn_command(heading))
+
+    def _turn_command(self, heading_error_rad: float) -> float:
+        """Normalised turn command that corrects HEADING_GAIN of the error in one step."""
+        return float(
+            np.clip(self.HEADING_GAIN * heading_error_rad / self.max_turn_per_step_rad, -1.0, 1.0)
+        )
+
+
+# ------------------------------------------------------------------------- registry
+PolicyFactory = Callable[..., Policy]
+
+POLICIES: dict[str, PolicyFactory] = {
+    "random": RandomPolicy,
+    "static": StaticPolicy,
+    "scripted": ScriptedPolicy,
+    "heuristic": HeuristicPolicy,
+}
+
+# Where `make_policy("pretrained")` looks for the shipped learned policy.
+PRETRAINED_PATH = Path(__file__).resolve().parent / "pretrained" / "policy.zip"
+
+
+def register_policy(name: str, factory: PolicyFactory) -> None:
+    """Make ``make_policy(name, **kwargs)`` return ``factory(**kwargs)``."""
+    if not isinstance(name, str) or not name or name.endswith(".zip") or name == "pretrained":
+        raise ValueError(
+            f"policy name must be a non-empty string, not 'pretrained' and not "
+            f"ending in .zip, got {name!r}"
+        )
+    POLICIES[name] = factory
+
+
+def load_learned_policy(path: str | Path, **kwargs: Any) -> Policy:
+    """Hook for learned (Stable-Baselines3 ``.zip``) policies; not available yet.
+
+    Replace the body with the SB3 loader (wrap the model in a :class:`Policy` whose ``act``
+    calls ``model.predict`` per agent, deterministically).
+
+    Raises:
+        NotImplementedError: Always, for now.
+    """
+    raise NotImplementedError(
+        f"learned policies are not available yet (asked for {str(path)!r}); "
+        f"use one of {sorted(POLICIES)}"
+    )
+
+
+def policy_names() -> list[str]:
+    """All names :func:`make_policy` accepts (besides ``.zip`` paths)."""
+    return sorted(POLICIES) + ["pretrained"]
+
+
+def make_policy(name: str, **kwargs: Any) -> Policy:
+    """A policy by name: a registered one, ``pretrained`` or a path ending in ``.zip``.
+
+    Raises:
+        ValueError: For an unknown name (the message lists the allowed names).
+        NotImplementedError: For learned policies, until the loader exists.
+    """
+    if not isinstance(name, str):
+        raise ValueError(f"policy name must be a string, got {name!r}")
+    if name == "pretrained":
+        return load_learned_policy(PRETRAINED_PATH, **kwargs)
+    if name.endswith(".zip"):
+        return load_learned_policy(name, **kwargs)
+    if name not in POLICIES:
+        raise ValueError(
+            f"unknown policy {name!r}; allowed: {', '.join(policy_names())} "
+            f"or a path to a .zip file"
+        )
+    return POLICIES[name](**kwargs)
+
+
+__all__ = [
+    "POLICIES",
+    "PRETRAINED_PATH",
+    "HeuristicPolicy",
+    "Policy",
+    "RandomPolicy",
+    "ScriptedPolicy",
+    "StaticPolicy",
+    "load_learned_policy",
+    "make_policy",
+    "policy_names",
+    "register_policy",
+]

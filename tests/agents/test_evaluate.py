@@ -1,0 +1,148 @@
+"""agents.evaluate: CLI usage errors, the JSON / trace / plot / video outputs, evaluate()."""
+
+import json
+
+import cv2
+import pytest
+
+from agents.evaluate import evaluate, main
+from agents.metrics import METRIC_KEYS
+
+TOP_KEYS = {"policy", "scenario", "fusion", "episodes", "seed", "per_episode", *METRIC_KEYS}
+AGENTS = ("robot_0", "robot_1", "robot_2")
+
+
+def _usage_error(capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    return capsys.readouterr().err
+
+
+def test_unknown_policy_exits_2_with_the_allowed_names(capsys):
+    err = _usage_error(capsys, ["--policy", "nope", "--scenario", "clear"])
+    assert "unknown policy 'nope'" in err
+    assert "heuristic" in err and "random" in err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--policy", "random", "--scenario", "moon"], "invalid choice: 'moon'"),
+        (
+            ["--policy", "random", "--scenario", "clear", "--fusion", "magic"],
+            "invalid choice: 'magic'",
+        ),
+        (
+            ["--policy", "random", "--scenario", "clear", "--episodes", "0"],
+            "--episodes must be >= 1",
+        ),
+        (["--policy", "random", "--scenario", "clear", "--max-cycles", "0"], "--max-cycles"),
+        (["--policy", "scripted", "--scenario", "clear"], "scenario 'clear' has none"),
+        (["--policy", "runs/x.zip", "--scenario", "clear"], "not available yet"),
+    ],
+)
+def test_usage_errors_exit_2(capsys, argv, message):
+    assert message in _usage_error(capsys, argv)
+
+
+def test_unwritable_paths_exit_2(capsys, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    base = ["--policy", "static", "--scenario", "clear", "--max-cycles", "2", "--no-progress"]
+    err = _usage_error(capsys, [*base, "--json", str(blocker / "out.json")])
+    assert "--json" in err and "cannot create" in err
+    err = _usage_error(capsys, [*base, "--plots", str(blocker)])
+    assert "--plots" in err
+    err = _usage_error(capsys, [*base, "--trace", str(tmp_path)])
+    assert "--trace" in err and "directory" in err
+
+
+def test_one_episode_writes_json_trace_and_plots(capsys, tmp_path):
+    out, trace_path, plots = tmp_path / "m.json", tmp_path / "t.json", tmp_path / "plots"
+    main(
+        [
+            "--policy",
+            "scripted",
+            "--scenario",
+            "paper",
+            "--episodes",
+            "1",
+            "--seed",
+            "4",
+            "--max-cycles",
+            "10",
+            "--json",
+            str(out),
+            "--trace",
+            str(trace_path),
+            "--plots",
+            str(plots),
+            "--no-progress",
+        ]
+    )
+    assert "team_accuracy" in capsys.readouterr().out  # the summary table
+
+    result = json.loads(out.read_text())
+    assert TOP_KEYS <= set(result)
+    assert (result["policy"], result["scenario"], result["fusion"]) == (
+        "scripted",
+        "paper",
+        "adaptive",
+    )
+    assert result["episodes"] == 1 and result["seed"] == 4 and result["steps"] == 10
+    assert len(result["per_episode"]) == 1
+    assert result["per_episode"][0]["env_seed"] == 4
+    assert set(METRIC_KEYS) <= set(result["per_episode"][0])
+
+    trace = json.loads(trace_path.read_text())
+    for key in ("V", "flag", "omega", "voting_weights", "feature_weights", "visible_fraction"):
+        assert key in trace
+    assert len(trace["V"]) == len(trace["flag"]) == len(trace["omega"]) == 10
+    for j, agent in enumerate(AGENTS):
+        assert len(trace["voting_weights"][agent]) == 10
+        assert len(trace["visible_fraction"][agent]) == 10
+        assert set(trace["feature_weights"][agent]) == {"hog", "hs"}
+        assert all(len(v) == 10 for v in trace["feature_weights"][agent].values())
+        # Effective voting weight: 0 whenever the robot is outside Omega.
+        for t in range(10):
+            if not trace["omega"][t][j]:
+                assert trace["voting_weights"][agent][t] == 0.0
+
+    for name in ("voting_weights.png", "feature_weights.png", "confidence.png"):
+        data = (plots / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
+
+
+def test_evaluate_seeds_episodes_and_is_deterministic():
+    kwargs = dict(max_cycles=4, fusion="fixed")
+    a = evaluate("random", "clear", episodes=2, seed=11, **kwargs)
+    b = evaluate("random", "clear", episodes=2, seed=11, **kwargs)
+    assert a == b
+    assert a["fusion"] == "fixed" and a["steps"] == 8
+    assert [r["env_seed"] for r in a["per_episode"]] == [11, 12]
+    assert [r["policy_seed"] for r in a["per_episode"]] == [11, 12]
+    assert a["collisions"] == sum(r["collisions"] for r in a["per_episode"])
+    json.dumps(a, allow_nan=False)  # JSON-ready: undefined figures are None, not NaN
+
+
+def test_evaluate_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="episodes"):
+        evaluate("random", "clear", episodes=0)
+    with pytest.raises(ValueError, match="fusion"):
+        evaluate("random", "clear", fusion="magic")
+    with pytest.raises(ValueError, match="scenario"):
+        evaluate("random", "nowhere")
+
+
+def test_video_of_the_first_episode(tmp_path):
+    video = tmp_path / "ep.mp4"
+    evaluate("static", "clear", episodes=1, seed=0, max_cycles=3, video_path=video)
+    capture = cv2.VideoCapture(str(video))
+    try:
+        frames = int(capture.get(cv2.CAP_PROP_FRAME_COUNT))
+        ok, frame = capture.read()
+    finally:
+        capture.release()
+    assert ok and frame.ndim == 3
+    assert frames == 4  # the reset frame and one per step

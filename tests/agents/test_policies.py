@@ -1,0 +1,247 @@
+"""agents.policies: the registry, seeding, the paper script replay and the heuristic."""
+
+import math
+
+import numpy as np
+import pytest
+
+import envs
+from agents.policies import (
+    POLICIES,
+    HeuristicPolicy,
+    Policy,
+    make_policy,
+    policy_names,
+    register_policy,
+)
+from envs.observations import INDEX, SIZE
+
+AGENTS = ("robot_0", "robot_1", "robot_2")
+
+
+def _obs(**fields):
+    """An observation vector with the named fields set (own heading +x by default)."""
+    v = np.zeros(SIZE, dtype=np.float32)
+    v[INDEX["self_cos_yaw"]] = 1.0
+    for name, value in fields.items():
+        v[INDEX[name]] = value
+    return v
+
+
+def _estimate_fields(range_m, bearing_rad, diag_m=10.0, spread_mates=True):
+    """Estimate fields; with ``spread_mates`` the teammates stand 120 degrees away from the
+    robot around the estimate at the same range (so they push it neither way)."""
+    fields = dict(
+        has_estimate=1.0,
+        estimate_range=range_m / diag_m,
+        estimate_cos_bearing=math.cos(bearing_rad),
+        estimate_sin_bearing=math.sin(bearing_rad),
+    )
+    if spread_mates:
+        tx, ty = range_m * math.cos(bearing_rad), range_m * math.sin(bearing_rad)
+        own_angle = math.atan2(-ty, -tx)
+        for k, offset in ((1, 2 * math.pi / 3), (2, -2 * math.pi / 3)):
+            fields[f"mate{k}_dx"] = (tx + range_m * math.cos(own_angle + offset)) / diag_m
+            fields[f"mate{k}_dy"] = (ty + range_m * math.sin(own_angle + offset)) / diag_m
+    return fields
+
+
+def _heuristic():
+    # 8 m x 6 m arena: diagonal 10 m, so estimate_range 0.3 means 3 m.
+    policy = HeuristicPolicy()
+    policy.configure(arena_x_m=8.0, arena_y_m=6.0, agents=AGENTS)
+    return policy
+
+
+def _valid(action):
+    return (
+        isinstance(action, np.ndarray)
+        and action.dtype == np.float32
+        and action.shape == (2,)
+        and np.all(np.abs(action) <= 1.0)
+    )
+
+
+# --------------------------------------------------------------------------- registry
+def test_make_policy_names_and_errors():
+    assert {"random", "static", "scripted", "heuristic"} <= set(POLICIES)
+    for name in ("random", "static", "scripted", "heuristic"):
+        assert isinstance(make_policy(name), Policy)
+    with pytest.raises(ValueError, match="unknown policy 'nope'") as err:
+        make_policy("nope")
+    for name in ("random", "static", "scripted", "heuristic"):
+        assert name in str(err.value)
+    assert "pretrained" in policy_names()
+
+
+def test_learned_policies_have_a_hook_that_is_not_available_yet():
+    with pytest.raises(NotImplementedError, match="not available yet"):
+        make_policy("runs/ppo/model.zip")
+    with pytest.raises(NotImplementedError, match="not available yet"):
+        make_policy("pretrained")
+
+
+def test_register_policy():
+    register_policy("always_forward_test", lambda: _ForwardPolicy())
+    try:
+        policy = make_policy("always_forward_test")
+        assert policy.act({"robot_0": _obs()})["robot_0"].tolist() == [1.0, 0.0]
+    finally:
+        POLICIES.pop("always_forward_test")
+    with pytest.raises(ValueError, match="zip"):
+        register_policy("x.zip", _ForwardPolicy)
+
+
+class _ForwardPolicy:
+    def reset(self, env, seed=None):
+        pass
+
+    def act(self, observations):
+        return {a: np.array([1.0, 0.0], np.float32) for a in observations}
+
+
+# ---------------------------------------------------------------------- random/static
+def _random_actions(seed, steps=5):
+    policy = make_policy("random")
+    policy.reset(None, seed=seed)
+    obs = {a: _obs() for a in AGENTS}
+    return [policy.act(obs) for _ in range(steps)]
+
+
+def test_random_is_seeded_and_in_range():
+    a, b, c = _random_actions(7), _random_actions(7), _random_actions(8)
+    for step_a, step_b in zip(a, b, strict=True):
+        for agent in AGENTS:
+            assert np.array_equal(step_a[agent], step_b[agent])
+            assert _valid(step_a[agent])
+    assert not all(np.array_equal(x[g], y[g]) for x, y in zip(a, c, strict=True) for g in AGENTS)
+    # Seed 0 is a seed (not "no seed").
+    assert np.array_equal(_random_actions(0)[0]["robot_1"], _random_actions(0)[0]["robot_1"])
+
+
+def test_static_returns_zeros_for_live_agents_only():
+    actions = make_policy("static").act({"robot_1": _obs()})
+    assert list(actions) == ["robot_1"]
+    assert _valid(actions["robot_1"]) and not actions["robot_1"].any()
+
+
+# ----------------------------------------------------------------------------- scripted
+def test_scripted_refuses_a_scenario_without_script():
+    env = envs.parallel_env("clear", max_cycles=5)
+    try:
+        env.reset(seed=0)
+        with pytest.raises(
+            ValueError,
+            match="scripted needs the paper scenario's motion script; scenario 'clear' has none",
+        ):
+            make_policy("scripted").reset(env, seed=0)
+    finally:
+        env.close()
+
+
+def test_scripted_replays_the_paper_script_exactly():
+    env = envs.parallel_env("paper", max_cycles=6)
+    try:
+        obs, _ = env.reset(seed=0)
+        policy = make_policy("scripted")
+        policy.reset(env, seed=0)
+        script = env.layout.robot_script
+        assert script.shape == (6, 3, 2)
+        t = 0
+        while env.agents:
+            actions = policy.act(obs)
+            for j, agent in enumerate(env.possible_agents):
+                assert _valid(actions[agent])
+                np.testing.assert_array_equal(actions[agent], script[t, j].astype(np.float32))
+            obs, *_ = env.step(actions)
+            t += 1
+        assert t == 6
+        with pytest.raises(RuntimeError, match="exhausted"):
+            policy.act(obs)
+        # A new episode starts the script again.
+        obs, _ = env.reset(seed=1)
+        policy.reset(env, seed=1)
+        np.testing.assert_array_equal(policy.act(obs)["robot_2"], script[0, 2].astype(np.float32))
+    finally:
+        env.close()
+
+
+# ---------------------------------------------------------------------------- heuristic
+@pytest.mark.parametrize("bearing_deg", [60.0, 120.0, 170.0])
+def test_heuristic_turns_toward_an_estimate_on_its_left(bearing_deg):
+    policy = _heuristic()
+    obs = {"robot_0": _obs(**_estimate_fields(3.0, math.radians(bearing_deg)))}
+    action = policy.act(obs)["robot_0"]
+    assert _valid(action)
+    assert action[1] > 0.5  # turn left (counter-clockwise)
+
+
+def test_heuristic_turns_toward_an_estimate_on_its_right_and_approaches_ahead():
+    right = _heuristic().act({"robot_0": _obs(**_estimate_fields(3.0, math.radians(-60)))})
+    assert right["robot_0"][1] < -0.5
+    ahead = _heuristic().act({"robot_0": _obs(**_estimate_fields(3.0, 0.0))})["robot_0"]
+    assert ahead[0] > 0.5 and abs(ahead[1]) < 0.1  # far ahead: drive straight at it
+
+
+def test_heuristic_backs_off_when_too_close_and_keeps_the_estimate_in_view():
+    action = _heuristic().act({"robot_0": _obs(**_estimate_fields(0.5, 0.0))})["robot_0"]
+    assert action[0] < 0 and abs(action[1]) < 0.1
+
+
+def test_heuristic_spreads_around_the_target():
+    # The target is at the stand-off distance straight ahead and teammate 1 sits right next
+    # to the robot (about the same angle around the target): the robot turns off the line
+    # to the target to move round it, but not so far that the target leaves the view.
+    policy = _heuristic()
+    fields = _estimate_fields(1.2, 0.0, spread_mates=False)
+    fields.update(mate1_dx=0.0, mate1_dy=0.05, mate2_dx=0.0, mate2_dy=-0.4)  # 0.5 m, 4 m
+    action = policy.act({"robot_0": _obs(**fields)})["robot_0"]
+    assert _valid(action)
+    assert abs(action[1]) > 0.2  # it turns to start moving tangentially
+    assert policy.max_view_offset_rad < math.radians(37.0)
+
+
+def test_heuristic_searches_differently_per_robot_without_estimate():
+    actions = _heuristic().act({a: _obs() for a in AGENTS})
+    turns = [actions[a][1] for a in AGENTS]
+    assert all(_valid(actions[a]) and actions[a][0] > 0 for a in AGENTS)  # forward, slowly
+    assert turns[0] > 0 and turns[1] < 0  # alternating directions
+    assert len({round(float(t), 4) for t in turns}) == 3  # different phases
+
+
+def test_heuristic_backs_up_after_a_collision_then_turns():
+    policy = _heuristic()
+    first = policy.act({"robot_0": _obs(collided=1.0)})["robot_0"]
+    assert first[0] < 0
+    later = [policy.act({"robot_0": _obs()})["robot_0"] for _ in range(5)]
+    assert any(a[0] == 0.0 and a[1] != 0.0 for a in later)  # turning in place
+
+
+def test_heuristic_is_deterministic_and_valid_in_the_env():
+    env = envs.parallel_env("clear", max_cycles=8)
+    try:
+        runs = []
+        for _ in range(2):
+            obs, _ = env.reset(seed=3)
+            policy = make_policy("heuristic")
+            policy.reset(env, seed=3)
+            actions_seen = []
+            while env.agents:
+                actions = policy.act(obs)
+                for agent in env.agents:
+                    assert env.action_space(agent).contains(actions[agent])
+                actions_seen.append({a: actions[a].copy() for a in actions})
+                obs, *_ = env.step(actions)
+            runs.append(actions_seen)
+        assert len(runs[0]) == 8
+        for x, y in zip(*runs, strict=True):
+            assert all(np.array_equal(x[a], y[a]) for a in AGENTS)
+    finally:
+        env.close()
+
+
+def test_heuristic_rejects_bad_parameters():
+    with pytest.raises(ValueError, match="standoff_m"):
+        HeuristicPolicy(standoff_m=-1.0)
+    with pytest.raises(ValueError, match="memory_steps"):
+        HeuristicPolicy(memory_steps=-2)
