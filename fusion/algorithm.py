@@ -19,8 +19,9 @@ flag = 0 (searching)
     others start tracking their box of z*. Else there is no decision.
 
 flag = 1 (tracking)
-    z* = the region whose centre is nearest the previous shared estimate, within
-    ``gate_radius_m`` (ties: lowest index). If there is none, V = 0 and the machine resets
+    z* = of the regions whose centres lie within ``gate_radius_m`` of the previous shared
+    estimate, the one with the largest vote V(z) under the current Omega and weights (ties:
+    the nearest, then the lowest index). If there is none, V = 0 and the machine resets
     (even if ``sigma = 0``: the target has left every view). For every robot in Omega:
     ``w_j = voting_weight(T_j)`` (eq. 11) and, if it has a candidate in z*,
     ``lambda_{j,k} = feature_weight(d_{j,k}(z*) / d_j(z*))`` (eq. 15) with ``d_j`` computed
@@ -484,7 +485,13 @@ class TeamFusion:
             votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
             return self._output(items, regions, votes)
-        region = int(inside[np.argmin(distance[inside])])
+        # The tracked region: of the regions inside the gate, the one the Omega robots vote
+        # for most (ties: the nearest to the previous estimate). The nearest region alone
+        # can be a stray candidate of one robot next to the target's true region.
+        scores, present = self._region_scores(items, regions, self._lam)
+        prior_votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
+        order = np.lexsort((distance[inside], -prior_votes[inside]))
+        region = int(inside[order[0]])
         members = regions.members[region]
 
         for j in np.flatnonzero(omega):
