@@ -122,7 +122,7 @@ class EnvConfig:
 
     # Fusion (Algorithm 1).
     fusion_mode: str = "adaptive"
-    sigma: float = 0.3
+    sigma: float = 0.2
     # Candidates of different robots within this distance are one world region; the
     # projection of a box 3 m away is uncertain by about 0.3 m per pixel.
     association_radius_m: float = 1.0

@@ -377,7 +377,22 @@ class MultiRobotTrackingEnv(ParallelEnv):
             return None
         if self._needs_reset:
             raise RuntimeError("render() called before reset()")
-        return render_mosaic(self.config, self._layout, self._world, self._frames)
+        out = self._fused
+        overlays = []
+        for j, m in enumerate(self._measurements):
+            boxes = [(tuple(b), (160, 160, 160)) for b in m.boxes]
+            decided = self.decided_box(j)
+            if decided is not None:
+                boxes.append((decided, (40, 220, 40) if out.omega[j] else (255, 150, 0)))
+            lam = out.feature_weights[j]
+            overlays.append({"boxes": boxes, "lines": [
+                f"{'in Omega' if out.omega[j] else 'out'}  w={out.voting_weights[j]:.2f}"
+                f"  T={m.tracking_confidence:.2f}",
+                f"lambda hog={lam[0]:.2f} hs={lam[1]:.2f}  d={out.fused_scores[j]:+.2f}"]})
+        header = f"t={self._cycle}  V={out.V:.2f}  flag={out.flag}"
+        estimate = None if out.estimate_xy is None else tuple(out.estimate_xy)
+        return render_mosaic(self.config, self._layout, self._world, self._frames, overlays,
+                             header, estimate)
 
     def state(self) -> np.ndarray:
         """Global state (ground truth, for centralised critics): robot poses, then every

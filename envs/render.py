@@ -73,9 +73,13 @@ def camera_panel(rgb: np.ndarray, label: str, colour_rgb: tuple[int, int, int],
         cv2.rectangle(img, (int(x * SCALE), int(y * SCALE)),
                       (int((x + bw) * SCALE), int((y + bh) * SCALE)), c, 2)
     cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.42, colour_rgb, 1, cv2.LINE_AA)
+    h = img.shape[0]
     for k, text in enumerate(lines):
-        cv2.putText(img, text, (4, 30 + 14 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.38, (255, 255, 255),
-                    1, cv2.LINE_AA)
+        org = (4, h - 8 - 14 * (len(lines) - 1 - k))
+        # Outlined text stays readable on sky, floor and objects alike.
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.36, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.36, (255, 255, 255), 1,
+                    cv2.LINE_AA)
     return img
 
 

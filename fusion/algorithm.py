@@ -20,8 +20,9 @@ flag = 0 (searching)
 
 flag = 1 (tracking)
     z* = of the regions whose centres lie within ``gate_radius_m`` of the previous shared
-    estimate, the one with the largest vote V(z) under the current Omega and weights (ties:
-    the nearest, then the lowest index). If there is none, V = 0 and the machine resets
+    estimate, the one holding the most tracked boxes of Omega robots, then the one with the
+    largest vote V(z) under the current Omega and weights, then the nearest, then the
+    lowest index. If there is none, V = 0 and the machine resets
     (even if ``sigma = 0``: the target has left every view). For every robot in Omega:
     ``w_j = voting_weight(T_j)`` (eq. 11) and, if it has a candidate in z*,
     ``lambda_{j,k} = feature_weight(d_{j,k}(z*) / d_j(z*))`` (eq. 15) with ``d_j`` computed
@@ -485,12 +486,17 @@ class TeamFusion:
             votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
             return self._output(items, regions, votes)
-        # The tracked region: of the regions inside the gate, the one the Omega robots vote
-        # for most (ties: the nearest to the previous estimate). The nearest region alone
-        # can be a stray candidate of one robot next to the target's true region.
+        # The tracked region: of the regions inside the gate, the one that holds the most
+        # tracked boxes of Omega robots (the trackers follow the target), then the one they
+        # vote for most, then the nearest to the previous estimate. The nearest region
+        # alone can be a stray candidate of one robot next to the target's true region.
         scores, present = self._region_scores(items, regions, self._lam)
         prior_votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
-        order = np.lexsort((distance[inside], -prior_votes[inside]))
+        tracked = np.zeros(len(centres), dtype=np.int64)
+        for j in np.flatnonzero(omega):
+            if items[j].tracked_index is not None:
+                tracked += regions.members[:, j] == items[j].tracked_index
+        order = np.lexsort((distance[inside], -prior_votes[inside], -tracked[inside]))
         region = int(inside[order[0]])
         members = regions.members[region]
 
