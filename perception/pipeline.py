@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from perception.classifier import LinearScoreModel
 from perception.features import hog_features, hs_histograms
-from perception.kcf import KCFConfig, KCFTracker
+from perception.kcf import MIN_BOX_SIZE_PX, KCFConfig, KCFTracker
 from perception.models import load_models
 from perception.proposals import ProposalConfig, ProposalExtractor
 
@@ -82,6 +82,11 @@ class RobotPerception:
         self.stop_tracking()
 
     def start_tracking(self, image: NDArray[np.uint8], box: NDArray[np.float64]) -> None:
+        """Start the tracker on ``box``; a box under ``MIN_BOX_SIZE_PX`` (a sliver at the
+        image edge) is not trackable, so the robot then stays without a tracker."""
+        if min(box[2], box[3]) < MIN_BOX_SIZE_PX:
+            self.stop_tracking()
+            return
         self.tracker.init(image, tuple(float(v) for v in box))
         self._tracking = True
 

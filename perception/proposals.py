@@ -35,6 +35,8 @@ class ProposalConfig:
             wraps around 0/180, falls in one sector.
         close_px: size of the morphological closing kernel.
         min_area_px: components smaller than this are dropped.
+        min_side_px: components narrower or shorter than this are dropped (a tracker needs
+            a few pixels on each side).
         max_boxes: at most this many boxes (largest first).
         grow_bottom: fraction of the box height added below (wheels are dark, not coloured).
     """
@@ -45,6 +47,7 @@ class ProposalConfig:
     hue_bins: int = 6
     close_px: int = 3
     min_area_px: int = 10
+    min_side_px: int = 3
     max_boxes: int = 12
     grow_bottom: float = 0.0
 
@@ -55,7 +58,7 @@ class ProposalConfig:
             ("sky_level", 0, 256),
             ("hue_bins", 1, 36),
             ("close_px", 1, 15),
-            ("min_area_px", 1, 10_000),
+            ("min_area_px", 1, 10_000), ("min_side_px", 2, 64),
             ("max_boxes", 1, 256),
         ):
             value = getattr(self, name)
@@ -109,7 +112,7 @@ class ProposalExtractor:
             mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._kernel)
             _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
             for x, y, bw, bh, area in stats[1:]:
-                if area >= cfg.min_area_px:
+                if area >= cfg.min_area_px and min(bw, bh) >= cfg.min_side_px:
                     boxes.append((x, y, bw, bh, area))
         if not boxes:
             return np.zeros((0, 4))

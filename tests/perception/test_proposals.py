@@ -80,3 +80,24 @@ def test_pipeline_scores_batched_equals_per_box(tmp_path):
     m2 = perception.measure(img)
     assert m2.tracked_index == len(m2.boxes) - 1
     assert 0.5 < m2.tracking_confidence <= 1.0
+
+
+def test_no_tracker_on_a_sliver_and_no_sliver_proposals():
+    img = _scene()
+    img[50:64, 126:128] = (215, 30, 25)  # a 2-px-wide red sliver at the image edge
+    boxes = ProposalExtractor()(img)
+    assert all(min(b[2], b[3]) >= 3 for b in boxes)
+    perception = RobotPerception(_random_models())
+    perception.start_tracking(img, np.array([126.0, 50.0, 1.0, 14.0]))
+    assert not perception.tracking
+
+
+def _random_models():
+    from perception.classifier import LinearScoreModel
+    from perception.features import HOG_DIM, HS_DIM, feature_parameters
+
+    rng = np.random.default_rng(1)
+    return (LinearScoreModel(rng.normal(size=HOG_DIM), 0.0, 1.0, 0.0, "hog",
+                             feature_parameters("hog")),
+            LinearScoreModel(rng.normal(size=HS_DIM), 0.0, 1.0, 0.0, "hs",
+                             feature_parameters("hs")))
