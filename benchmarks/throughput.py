@@ -1,30 +1,47 @@
-"""Throughput of the env step against its floor (advance the world + render three cameras).
+"""Throughput of the env step against its floor, over cores, and with PPO learning.
 
-Usage: ``python benchmarks/throughput.py [--json FILE] [--steps N]``
+Usage::
 
-Both figures are measured in one run on the same seeded ``hard`` scene at the default
-resolution, so their ratio is meaningful on a noisy shared machine.
+    python benchmarks/throughput.py [--json FILE] [--steps N] [--scaling]
+
+Measured in one run on the same seeded ``hard`` scene at the default resolution (ratios are
+what count on a noisy shared machine):
+
+- ``floor_steps_per_s``: move the world and render the three cameras, nothing else;
+- ``env_steps_per_s``: the full env step (perception, fusion, observations, ground truth);
+- ``ratio`` = env / floor, and a per-stage breakdown of the step in ms;
+- ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with 2
+  env copies in 2 subprocesses, ``vec_speedup_2proc`` against 1 copy in-process;
+- ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv, and its ratio to
+  ``vec_agent_steps_per_s``.
+
+``--scaling`` adds how the step cost grows with the camera resolution (64x48 to 320x240)
+and with the number of look-alikes (the table in ``benchmarks/README.md``).
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import time
+import os
 
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import envs
-from envs.world import NUM_ROBOTS
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import envs  # noqa: E402
+from envs.world import NUM_ROBOTS  # noqa: E402
 
 
 def _actions(rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(-1, 1, (NUM_ROBOTS, 2))
 
 
-def floor_steps_per_s(scenario: str, steps: int, seed: int) -> tuple[float, float]:
-    """Advance the world and render the three cameras, nothing else."""
-    env = envs.parallel_env(scenario)
+def floor_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, float]:
+    """Move the world and render the three cameras, nothing else."""
+    env = envs.parallel_env("hard", **overrides)
     env.reset(seed=seed)
     world = env.world
     rng = np.random.default_rng(0)
@@ -42,33 +59,117 @@ def floor_steps_per_s(scenario: str, steps: int, seed: int) -> tuple[float, floa
     return steps / total, 1000.0 * render_s / (steps * NUM_ROBOTS)
 
 
-def env_steps_per_s(scenario: str, steps: int, seed: int) -> float:
-    env = envs.parallel_env(scenario, max_cycles=steps + 1)
+def env_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, dict[str, float]]:
+    """Full env steps per second, and the per-stage breakdown in ms per step."""
+    env = envs.parallel_env("hard", max_cycles=steps + 1, **overrides)
     env.reset(seed=seed)
     rng = np.random.default_rng(0)
+    before, before_p = env.stage_seconds(), env.perception_stages()
     start = time.perf_counter()
     for _ in range(steps):
         a = _actions(rng)
         env.step({agent: a[j] for j, agent in enumerate(env.possible_agents)})
     total = time.perf_counter() - start
+    stages = {k: v - before[k] for k, v in env.stage_seconds().items()}
+    percep = {k: v - before_p[k] for k, v in env.perception_stages().items()}
     env.close()
-    return steps / total
+    ms = {k: 1000.0 * v / steps for k, v in stages.items() if k != "perception"}
+    ms.update({f"perception.{k}": 1000.0 * v / steps for k, v in percep.items()})
+    ms["perception.other"] = 1000.0 * (stages["perception"] - sum(percep.values())) / steps
+    ms["glue"] = 1000.0 * total / steps - sum(ms.values())
+    return steps / total, ms
+
+
+def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int) -> float:
+    from agents.sb3_vec import MultiRobotVecEnv
+
+    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, subprocess=n_envs > 1)
+    rng = np.random.default_rng(0)
+    vec.reset()
+    actions = rng.uniform(-1, 1, (vec.num_envs, 2)).astype(np.float32)
+    vec.step(actions)  # warm-up: workers started and first frames rendered
+    start = time.perf_counter()
+    for _ in range(steps):
+        vec.step(actions)
+    total = time.perf_counter() - start
+    vec.close()
+    return steps * vec.num_envs / total
+
+
+def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int) -> float:
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.sb3_vec import MultiRobotVecEnv
+
+    torch.set_num_threads(1)
+    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, subprocess=n_envs > 1)
+    n_steps = max(16, timesteps // vec.num_envs // 2)
+    model = PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=min(64, n_steps * vec.num_envs),
+                n_epochs=4, seed=seed, verbose=0, device="cpu")
+    model.learn(n_steps * vec.num_envs)  # warm-up rollout and update
+    start = time.perf_counter()
+    model.learn(2 * n_steps * vec.num_envs, reset_num_timesteps=False)
+    total = time.perf_counter() - start
+    vec.close()
+    return 2 * n_steps * vec.num_envs / total
+
+
+def scaling(steps: int, seed: int) -> dict[str, list[dict]]:
+    rows_res = []
+    for w, h in ((64, 48), (128, 96), (192, 144), (256, 192), (320, 240)):
+        floor, render_ms = floor_steps_per_s(steps, seed, image_width=w, image_height=h)
+        full, _ = env_steps_per_s(steps, seed, image_width=w, image_height=h)
+        rows_res.append({"resolution": f"{w}x{h}", "render_ms_per_frame": render_ms,
+                         "floor_steps_per_s": floor, "env_steps_per_s": full,
+                         "ratio": full / floor})
+    rows_look = []
+    for n in (0, 1, 2, 3, 4):
+        counts = dict(num_shape_twins=n, num_colour_twins=n, num_near_twins=n,
+                      num_moving_lookalikes=min(n, 3))
+        floor, render_ms = floor_steps_per_s(steps, seed, **counts)
+        full, _ = env_steps_per_s(steps, seed, **counts)
+        rows_look.append({"lookalikes": 3 * n, "render_ms_per_frame": render_ms,
+                          "floor_steps_per_s": floor, "env_steps_per_s": full,
+                          "ratio": full / floor})
+    return {"resolution": rows_res, "lookalikes": rows_look}
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="hard", choices=envs.SCENARIOS)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--no-vec", action="store_true", help="skip the VecEnv and PPO parts")
+    parser.add_argument("--scaling", action="store_true", help="resolution/look-alike tables")
     args = parser.parse_args(argv)
-    floor, render_ms = floor_steps_per_s(args.scenario, args.steps, args.seed)
-    full = env_steps_per_s(args.scenario, args.steps, args.seed)
-    result = {"scenario": args.scenario, "steps": args.steps,
-              "floor_steps_per_s": floor, "env_steps_per_s": full, "ratio": full / floor,
-              "render_ms_per_frame": render_ms}
+    if args.steps < 10:
+        parser.error(f"--steps must be >= 10, got {args.steps}")
+    floor, render_ms = floor_steps_per_s(args.steps, args.seed)
+    full, stages = env_steps_per_s(args.steps, args.seed)
+    result = {"scenario": "hard", "steps": args.steps, "floor_steps_per_s": floor,
+              "env_steps_per_s": full, "ratio": full / floor,
+              "render_ms_per_frame": render_ms, "stage_ms_per_step": stages}
+    if not args.no_vec:
+        one = vec_agent_steps_per_s(1, args.steps // 2, args.seed)
+        two = vec_agent_steps_per_s(2, args.steps // 2, args.seed)
+        ppo = ppo_agent_steps_per_s(2, args.steps * 3, args.seed)
+        result.update({"vec_agent_steps_per_s_1proc": one, "vec_agent_steps_per_s": two,
+                       "vec_speedup_2proc": two / one, "ppo_agent_steps_per_s": ppo,
+                       "ppo_to_vec_ratio": ppo / two})
+    if args.scaling:
+        result["scaling"] = scaling(max(10, args.steps // 3), args.seed)
     for k, v in result.items():
-        print(f"{k:>22}: {v:.3f}" if isinstance(v, float) else f"{k:>22}: {v}")
+        if isinstance(v, float):
+            print(f"{k:>28}: {v:.3f}")
+    print("stage breakdown (ms per env step):")
+    for k, v in stages.items():
+        print(f"{k:>28}: {v:.2f}")
+    for name, rows in result.get("scaling", {}).items():
+        print(f"scaling with {name}:")
+        for row in rows:
+            print("   " + "  ".join(f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}"
+                                    for k, v in row.items()))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)

@@ -5,6 +5,7 @@ rewards and infos. The simulation itself lives in ``envs.world``.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from time import perf_counter
 from typing import Any
 
 import gymnasium
@@ -89,6 +90,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
             mode=cfg.fusion_mode, sigma=cfg.sigma, association_radius_m=cfg.association_radius_m,
             gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2))
         self._measurements: list[FrameMeasurement] = []
+        self._stage_seconds = dict.fromkeys(
+            ("render", "perception", "fusion", "tracker_control", "ground_truth"), 0.0)
         self._fused: FusionOutput | None = None
         self._np_random: np.random.Generator | None = None
         self._layout: Layout | None = None
@@ -206,15 +209,19 @@ class MultiRobotTrackingEnv(ParallelEnv):
     def _sense(self) -> None:
         """Render, perceive (image only), fuse; then ground truth for reward and info."""
         world = self._world
+        t0 = perf_counter()
         self._frames = [world.render(j) for j in range(NUM_ROBOTS)]
+        t1 = perf_counter()
         self._measurements = [p.measure(f.rgb)
                               for p, f in zip(self._perception, self._frames, strict=True)]
+        t2 = perf_counter()
         robot_measurements = []
         for frame, m in zip(self._frames, self._measurements, strict=True):
             ground = candidate_points(m.boxes, world.camera.model, frame.pose)
             robot_measurements.append(RobotMeasurement(
                 m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence))
         self._fused = out = self._fusion.step(robot_measurements)
+        t3 = perf_counter()
         # Trackers follow Algorithm 1: start on the decided region, stop when leaving Omega.
         for j, perception in enumerate(self._perception):
             if out.start_tracking[j]:
@@ -222,8 +229,15 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 perception.start_tracking(self._frames[j].rgb, box)
             elif not out.tracking[j]:
                 perception.stop_tracking()
+        t4 = perf_counter()
         # Ground truth: evaluation and reward only.
         self._visible = np.array([world.visible_fraction(j) for j in range(NUM_ROBOTS)])
+        stages = self._stage_seconds
+        stages["render"] += t1 - t0
+        stages["perception"] += t2 - t1
+        stages["fusion"] += t3 - t2  # geometry, association, Algorithm 1
+        stages["tracker_control"] += t4 - t3
+        stages["ground_truth"] += perf_counter() - t4
         tx, ty, _ = world.object_poses[0]
         self._on_target = bool(out.decision and out.estimate_xy is not None and np.hypot(
             out.estimate_xy[0] - tx, out.estimate_xy[1] - ty) <= ON_TARGET_RADIUS_M)
@@ -402,6 +416,22 @@ class MultiRobotTrackingEnv(ParallelEnv):
         poses = np.vstack([self._world.robot_poses, self._world.object_poses])
         return np.column_stack([poses[:, 0], poses[:, 1], np.cos(poses[:, 2]),
                                 np.sin(poses[:, 2])]).astype(np.float32).ravel()
+
+    def stage_seconds(self) -> dict[str, float]:
+        """Seconds spent per stage of the step since the env was created: ``render``,
+        ``perception`` (all robots; split further in ``perception_stages``), ``fusion``
+        (geometry, association, Algorithm 1), ``tracker_control`` (starting/stopping
+        trackers), ``ground_truth`` (visible fractions for reward and info). What the step
+        spends beyond their sum is glue (actions, motion, observations, infos)."""
+        return dict(self._stage_seconds)
+
+    def perception_stages(self) -> dict[str, float]:
+        """Seconds per perception stage, summed over the robots."""
+        total = dict.fromkeys(("proposals", "kcf", "features", "scoring"), 0.0)
+        for p in self._perception:
+            for k, v in p.stage_seconds.items():
+                total[k] += v
+        return total
 
     def camera_frames(self) -> list[CameraFrame]:
         """The current camera frames (``rgb`` is what perception sees; ``seg`` is ground truth)."""

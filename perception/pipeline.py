@@ -9,6 +9,7 @@ image.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from time import perf_counter
 
 import numpy as np
 from numpy.typing import NDArray
@@ -73,6 +74,8 @@ class RobotPerception:
         self.proposals = ProposalExtractor(proposal_config)
         self.tracker = KCFTracker(kcf_config)
         self._tracking = False
+        # Time spent per stage since creation (seconds), for the throughput benchmark.
+        self.stage_seconds = dict.fromkeys(("proposals", "kcf", "features", "scoring"), 0.0)
 
     @property
     def tracking(self) -> bool:
@@ -101,17 +104,27 @@ class RobotPerception:
         """(N, 2) signed scores of ``boxes``: one batched matrix product per feature."""
         if len(boxes) == 0:
             return np.zeros((0, 2))
-        d_hog = self.hog_model.score(hog_features(image, boxes))
-        d_hs = self.hs_model.score(hs_histograms(hsv, boxes, is_hsv=True))
-        return np.column_stack([d_hog, d_hs])
+        t0 = perf_counter()
+        hog = hog_features(image, boxes)
+        hs = hs_histograms(hsv, boxes, is_hsv=True)
+        t1 = perf_counter()
+        scores = np.column_stack([self.hog_model.score(hog), self.hs_model.score(hs)])
+        t2 = perf_counter()
+        self.stage_seconds["features"] += t1 - t0
+        self.stage_seconds["scoring"] += t2 - t1
+        return scores
 
     def measure(self, image: NDArray[np.uint8]) -> FrameMeasurement:
         """Perceive one frame (updates the tracker when tracking)."""
+        t0 = perf_counter()
         boxes = self.proposals(image)
+        t1 = perf_counter()
+        self.stage_seconds["proposals"] += t1 - t0
         tracked_index = None
         confidence = 0.0
         if self._tracking:
             tbox, confidence = self.tracker.update(image)
+            self.stage_seconds["kcf"] += perf_counter() - t1
             clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
                                image.shape[0])
             if clipped is not None:
