@@ -1,6 +1,13 @@
-"""``make demo``: one seeded episode of the ``hard`` scenario, rendered to an MP4.
+"""``make demo``, the main job: the whole system on a few held-out seeds of ``hard``.
 
-Usage: ``python -m agents.demo --out runs/demo [--scenario hard] [--seed 0]``
+Evaluates the shipped learned policy (``pretrained``, when it is in the package) and the
+``heuristic`` baseline on the same seeds, prints the comparison table, and writes into
+``--out`` (default ``runs/demo/``): ``metrics.json`` (both policies), ``episode.mp4`` (the
+first episode of the first policy, with the fusion overlays), the weight plots of that
+episode, and the paper's experiment replayed (``paper/voting_weights.png`` like Fig. 4,
+``paper/feature_weights.png`` like Fig. 5).
+
+Usage: ``python -m agents.demo [--out runs/demo] [--episodes 3] [--seed 900000]``
 """
 
 from __future__ import annotations
@@ -10,55 +17,72 @@ import json
 import time
 from pathlib import Path
 
-import cv2
-import numpy as np
+from rich.console import Console
+from rich.table import Table
 
-import envs
+from agents.evaluate import evaluate
+from agents.learned import PRETRAINED_DIR
+
+COMPARED = ("team_accuracy", "false_lock_rate", "mean_confidence", "localization_error_m",
+            "success_auc", "precision_20px", "collisions")
 
 
-def wander_action(t: int, j: int) -> np.ndarray:
-    """A simple moving policy: drive forward while sweeping the heading."""
-    return np.array([0.5, np.sin(0.08 * t + 2.0 * j)], dtype=np.float32)
+def policies_to_compare() -> list[str]:
+    """``pretrained`` first when the package ships one, then ``heuristic``."""
+    names = ["heuristic"]
+    if (PRETRAINED_DIR / "model.zip").exists():
+        names.insert(0, "pretrained")
+    return names
 
 
-def run(scenario: str, seed: int, out: Path) -> dict:
+def run(out: Path, episodes: int, seed: int) -> dict:
     out.mkdir(parents=True, exist_ok=True)
-    env = envs.parallel_env(scenario, render_mode="rgb_array")
-    env.reset(seed=seed)
-    frame = env.render()
-    video_path = out / "episode.mp4"
-    writer = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*"mp4v"),
-                             env.metadata["render_fps"], (frame.shape[1], frame.shape[0]))
-    rewards, seen, collisions, t = [], [], 0, 0
+    results = {}
     start = time.perf_counter()
-    while env.agents:
-        actions = {a: wander_action(t, j) for j, a in enumerate(env.agents)}
-        _, rew, _, _, infos = env.step(actions)
-        rewards.append(rew["robot_0"])
-        seen.append(any(i["ground_truth"]["visible_fraction"] > 0 for i in infos.values()))
-        collisions += sum(i["collided"] for i in infos.values())
-        writer.write(env.render()[..., ::-1])
-        t += 1
-    elapsed = time.perf_counter() - start
-    writer.release()
-    env.close()
-    summary = {"scenario": scenario, "seed": seed, "steps": t,
-               "mean_reward": float(np.mean(rewards)),
-               "target_seen_fraction": float(np.mean(seen)), "collisions": int(collisions),
-               "steps_per_s_with_video": t / elapsed, "video": str(video_path)}
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    for k, name in enumerate(policies_to_compare()):
+        first = k == 0
+        results[name] = evaluate(
+            name, "hard", episodes=episodes, seed=seed, progress=True,
+            video_path=str(out / "episode.mp4") if first else None,
+            plots_dir=str(out / "plots") if first else None,
+            trace_path=str(out / "trace.json") if first else None)
+    evaluate("scripted", "paper", episodes=1, seed=0, plots_dir=str(out / "paper"),
+             trace_path=str(out / "paper" / "trace.json"), progress=False)
+    summary = {"scenario": "hard", "episodes": episodes, "seed": seed,
+               "wall_time_s": time.perf_counter() - start, "policies": results}
+    (out / "metrics.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 
+def print_comparison(summary: dict) -> None:
+    table = Table(title=f"hard, {summary['episodes']} held-out episodes from seed "
+                        f"{summary['seed']}")
+    table.add_column("metric")
+    for name in summary["policies"]:
+        table.add_column(name, justify="right")
+    for key in COMPARED:
+        row = []
+        for metrics in summary["policies"].values():
+            value = metrics.get(key)
+            row.append("-" if value is None else (f"{value:.3f}" if isinstance(value, float)
+                                                  else str(value)))
+        table.add_row(key, *row)
+    Console().print(table)
+
+
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="hard", choices=envs.SCENARIOS)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(prog="python -m agents.demo",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/demo"))
+    parser.add_argument("--episodes", type=int, default=3)
+    parser.add_argument("--seed", type=int, default=900_000)
     args = parser.parse_args(argv)
-    summary = run(args.scenario, args.seed, args.out)
-    for k, v in summary.items():
-        print(f"{k:>24}: {v:.3f}" if isinstance(v, float) else f"{k:>24}: {v}")
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    summary = run(args.out, args.episodes, args.seed)
+    print_comparison(summary)
+    print(f"wrote {args.out}/metrics.json, episode.mp4, plots/, paper/ "
+          f"in {summary['wall_time_s']:.0f} s")
 
 
 if __name__ == "__main__":

@@ -129,7 +129,7 @@ def check_arguments(
 
     Raises:
         ValueError: Naming the bad argument, its value and what is allowed.
-        NotImplementedError: For learned policies, until their loader exists.
+        FileNotFoundError: For a learned policy whose file does not exist.
     """
     if not (isinstance(episodes, int) and not isinstance(episodes, bool) and episodes >= 1):
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
@@ -505,7 +505,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             progress=not args.no_progress,
             env_overrides=overrides,
         )
-    except (ValueError, NotImplementedError, FileNotFoundError) as exc:
+    except (ValueError, FileNotFoundError) as exc:
         # FileNotFoundError: a perception model file is missing (named in the message).
         parser.error(str(exc))
     result = run.execute()

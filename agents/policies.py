@@ -388,10 +388,6 @@ POLICIES: dict[str, PolicyFactory] = {
     "heuristic": HeuristicPolicy,
 }
 
-# Where `make_policy("pretrained")` looks for the shipped learned policy.
-PRETRAINED_PATH = Path(__file__).resolve().parent / "pretrained" / "policy.zip"
-
-
 def register_policy(name: str, factory: PolicyFactory) -> None:
     """Make ``make_policy(name, **kwargs)`` return ``factory(**kwargs)``."""
     if not isinstance(name, str) or not name or name.endswith(".zip") or name == "pretrained":
@@ -403,18 +399,16 @@ def register_policy(name: str, factory: PolicyFactory) -> None:
 
 
 def load_learned_policy(path: str | Path, **kwargs: Any) -> Policy:
-    """Hook for learned (Stable-Baselines3 ``.zip``) policies; not available yet.
+    """A learned (Stable-Baselines3 ``.zip``) policy: ``agents.learned.load_learned_policy``.
 
-    Replace the body with the SB3 loader (wrap the model in a :class:`Policy` whose ``act``
-    calls ``model.predict`` per agent, deterministically).
-
-    Raises:
-        NotImplementedError: Always, for now.
+    Loading an SB3 archive runs code from it (it may hold pickled objects): load only
+    files you trust. ``kwargs`` are not used by learned policies and must be empty.
     """
-    raise NotImplementedError(
-        f"learned policies are not available yet (asked for {str(path)!r}); "
-        f"use one of {sorted(POLICIES)}"
-    )
+    if kwargs:
+        raise ValueError(f"learned policies take no options, got {sorted(kwargs)}")
+    from agents.learned import load_learned_policy as load
+
+    return load(path)
 
 
 def policy_names() -> list[str]:
@@ -427,12 +421,12 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
 
     Raises:
         ValueError: For an unknown name (the message lists the allowed names).
-        NotImplementedError: For learned policies, until the loader exists.
+        FileNotFoundError: For a learned policy whose file does not exist.
     """
     if not isinstance(name, str):
         raise ValueError(f"policy name must be a string, got {name!r}")
     if name == "pretrained":
-        return load_learned_policy(PRETRAINED_PATH, **kwargs)
+        return load_learned_policy("pretrained", **kwargs)
     if name.endswith(".zip"):
         return load_learned_policy(name, **kwargs)
     if name not in POLICIES:
@@ -445,7 +439,6 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
 
 __all__ = [
     "POLICIES",
-    "PRETRAINED_PATH",
     "HeuristicPolicy",
     "Policy",
     "RandomPolicy",

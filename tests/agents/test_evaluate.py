@@ -39,7 +39,7 @@ def test_unknown_policy_exits_2_with_the_allowed_names(capsys):
         ),
         (["--policy", "random", "--scenario", "clear", "--max-cycles", "0"], "--max-cycles"),
         (["--policy", "scripted", "--scenario", "clear"], "scenario 'clear' has none"),
-        (["--policy", "runs/x.zip", "--scenario", "clear"], "not available yet"),
+        (["--policy", "runs/x.zip", "--scenario", "clear"], "policy file runs/x.zip not found"),
     ],
 )
 def test_usage_errors_exit_2(capsys, argv, message):

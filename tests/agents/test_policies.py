@@ -74,11 +74,13 @@ def test_make_policy_names_and_errors():
     assert "pretrained" in policy_names()
 
 
-def test_learned_policies_have_a_hook_that_is_not_available_yet():
-    with pytest.raises(NotImplementedError, match="not available yet"):
-        make_policy("runs/ppo/model.zip")
-    with pytest.raises(NotImplementedError, match="not available yet"):
-        make_policy("pretrained")
+def test_learned_policies_go_to_the_sb3_loader(tmp_path):
+    with pytest.raises(FileNotFoundError, match="model.zip"):
+        make_policy(str(tmp_path / "model.zip"))
+    garbage = tmp_path / "bad.zip"
+    garbage.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="bad.zip"):
+        make_policy(str(garbage))
 
 
 def test_register_policy():

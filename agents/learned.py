@@ -1,0 +1,283 @@
+"""Load a policy trained by ``agents.train`` and apply it to the parallel env.
+
+    >>> import envs
+    >>> from agents.learned import load_learned_policy
+    >>> policy = load_learned_policy("runs/train/model.zip")   # or "pretrained"
+    >>> env = envs.parallel_env(policy.meta["scenario"], **policy.meta["env_overrides"])
+    >>> obs, _ = env.reset(seed=0)
+    >>> policy.reset(env, seed=0)
+    >>> while env.agents:
+    ...     obs, *_ = env.step(policy.act(obs))
+
+A trained policy is a directory entry pair: ``model.zip`` (the SB3 PPO archive) and
+``policy_meta.json`` beside it (mode, scenario, observation size and fields, env overrides;
+written by ``agents.train``). ``pretrained`` is the pair shipped in ``agents/pretrained/``.
+
+Modes: ``shared`` (one policy applied to every robot's own observation, one batched
+``predict`` over the three) and ``central`` (one policy on the concatenated observations,
+robot_0 first; its 6-d action is split into the three ``(speed, turn)`` commands).
+Actions are deterministic (the policy's mean), clipped to ``[-1, 1]``.
+
+Security: an SB3 ``.zip`` may contain pickled Python objects, and loading it can run code
+from it. Only load files you trust (your own runs, the shipped ``pretrained``).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import envs
+from envs import observations as obs_table
+
+MODES = ("shared", "central")
+META_NAME = "policy_meta.json"
+META_FORMAT = 1
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+PRETRAINED_MODEL = PRETRAINED_DIR / "model.zip"
+# Entries every SB3 model archive holds.
+_SB3_ENTRIES = ("data", "policy.pth")
+
+
+def policy_meta(mode: str, scenario: str, env_overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``policy_meta.json`` content for a policy trained in ``mode`` on ``scenario``."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+    return {
+        "format": META_FORMAT,
+        "algorithm": "PPO",
+        "mode": mode,
+        "scenario": scenario,
+        "agents": list(envs.AGENTS),
+        "obs_size": obs_table.SIZE,
+        "observation_fields": [f.name for f in obs_table.FIELDS],
+        "action_size": 2,
+        "env_overrides": dict(env_overrides),
+    }
+
+
+def write_policy_meta(directory: str | Path, meta: Mapping[str, Any]) -> Path:
+    """Write ``meta`` as ``directory/policy_meta.json``; return the path."""
+    path = Path(directory) / META_NAME
+    path.write_text(json.dumps(dict(meta), indent=2, sort_keys=True) + "\n")
+    return path
+
+
+def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
+    """The validated ``policy_meta.json`` beside ``model_path``.
+
+    Raises:
+        FileNotFoundError: When it is missing.
+        ValueError: When it is not valid JSON or does not fit this version of the env.
+    """
+    path = Path(model_path).with_name(META_NAME)
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path} not found: a learned policy needs the {META_NAME} that agents.train "
+            f"writes beside {Path(model_path).name}"
+        )
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path} is not a valid JSON file: {exc}") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{path} must hold a JSON object, got {type(meta).__name__}")
+    problems = []
+    if meta.get("format") != META_FORMAT:
+        problems.append(f"format must be {META_FORMAT}, got {meta.get('format')!r}")
+    if meta.get("algorithm") != "PPO":
+        problems.append(f"algorithm must be 'PPO', got {meta.get('algorithm')!r}")
+    if meta.get("mode") not in MODES:
+        problems.append(f"mode must be one of {list(MODES)}, got {meta.get('mode')!r}")
+    if meta.get("scenario") not in envs.SCENARIOS:
+        problems.append(
+            f"scenario must be one of {list(envs.SCENARIOS)}, got {meta.get('scenario')!r}"
+        )
+    if meta.get("agents") != list(envs.AGENTS):
+        problems.append(f"agents must be {list(envs.AGENTS)}, got {meta.get('agents')!r}")
+    if meta.get("obs_size") != obs_table.SIZE:
+        problems.append(
+            f"obs_size is {meta.get('obs_size')!r} but this env's observation has "
+            f"{obs_table.SIZE} fields (retrain the policy)"
+        )
+    elif meta.get("observation_fields") != [f.name for f in obs_table.FIELDS]:
+        problems.append(
+            "observation_fields differ from this env's observation layout (retrain the policy)"
+        )
+    if meta.get("action_size") != 2:
+        problems.append(f"action_size must be 2, got {meta.get('action_size')!r}")
+    if not isinstance(meta.get("env_overrides"), dict):
+        problems.append("env_overrides must be a JSON object")
+    if problems:
+        raise ValueError(f"{path}: " + "; ".join(problems))
+    return meta
+
+
+def check_archive(path: Path) -> None:
+    if not path.exists():
+        raise FileNotFoundError(f"policy file {path} not found")
+    if not path.is_file():
+        raise ValueError(f"policy path {path} is not a file (expected a model .zip)")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+            bad = archive.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(
+            f"{path} is not a readable zip archive ({exc}); expected a "
+            f"Stable-Baselines3 model .zip written by agents.train"
+        ) from None
+    missing = [n for n in _SB3_ENTRIES if n not in names]
+    if missing:
+        raise ValueError(
+            f"{path} is not a Stable-Baselines3 model archive (missing "
+            f"{missing}); expected a model .zip written by agents.train"
+        )
+    if bad is not None:
+        raise ValueError(f"{path} is corrupt (bad CRC in entry {bad!r})")
+
+
+def load_ppo(path: str | Path, env: Any = None, **kwargs: Any) -> Any:
+    """``PPO.load(path, env, device="cpu")`` with clear errors; see the module's security
+    note (loading runs code from the archive).
+
+    Raises:
+        FileNotFoundError: When ``path`` does not exist.
+        ValueError: When it is not a loadable SB3 PPO archive (or does not fit ``env``).
+    """
+    from stable_baselines3 import PPO
+
+    path = Path(path)
+    check_archive(path)
+    try:
+        return PPO.load(path, env=env, device="cpu", **kwargs)
+    except Exception as exc:  # torch/zipfile/pickle errors: report them in one line
+        raise ValueError(
+            f"could not load the PPO model {path}: {type(exc).__name__}: {exc}"
+        ) from None
+
+
+def resolve_policy_path(path_or_name: str | Path) -> Path:
+    """``pretrained`` -> the shipped model; a directory -> its ``model.zip``; else the path."""
+    if isinstance(path_or_name, str) and path_or_name == "pretrained":
+        if not PRETRAINED_MODEL.is_file():
+            raise FileNotFoundError(
+                f"no pretrained policy is shipped yet ({PRETRAINED_MODEL} not found). Train "
+                f"one with `python -m agents.train --timesteps 200000 --scenario hard --out "
+                f"runs/train` and copy runs/train/model.zip and runs/train/{META_NAME} to "
+                f"{PRETRAINED_DIR}/, or pass the path of a model.zip"
+            )
+        return PRETRAINED_MODEL
+    if not isinstance(path_or_name, (str, Path)):
+        raise ValueError(
+            f"policy must be 'pretrained' or a path to a model .zip, got {path_or_name!r}"
+        )
+    path = Path(path_or_name)
+    if path.is_dir():
+        path = path / "model.zip"
+    return path
+
+
+class LearnedPolicy:
+    """A trained SB3 model applied to the three robots (see the module docstring).
+
+    Args:
+        model: An SB3 model with ``predict`` (e.g. a loaded ``PPO``).
+        mode: ``shared`` or ``central``.
+        meta: The policy metadata (``policy_meta.json``); optional.
+    """
+
+    def __init__(self, model: Any, mode: str, meta: Mapping[str, Any] | None = None) -> None:
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+        self.model = model
+        self.mode = mode
+        self.meta = dict(meta) if meta is not None else {}
+        self.agents = list(envs.AGENTS)
+        n = len(self.agents)
+        want_obs = (obs_table.SIZE,) if mode == "shared" else (n * obs_table.SIZE,)
+        want_act = (2,) if mode == "shared" else (2 * n,)
+        obs_shape = tuple(model.observation_space.shape)
+        act_shape = tuple(model.action_space.shape)
+        if obs_shape != want_obs or act_shape != want_act:
+            raise ValueError(
+                f"a {mode} policy needs observation shape {want_obs} and action shape "
+                f"{want_act}; the model has {obs_shape} and {act_shape}"
+            )
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Check that ``env`` has the robots and observation size the policy was trained on."""
+        agents = getattr(env, "possible_agents", None)
+        if agents is not None and list(agents) != self.agents:
+            raise ValueError(
+                f"the policy was trained for agents {self.agents}, the env has {list(agents)}"
+            )
+        space = env.observation_space(self.agents[0]) if agents is not None else None
+        if space is not None and tuple(space.shape) != (obs_table.SIZE,):
+            raise ValueError(
+                f"the policy expects observations of shape ({obs_table.SIZE},), "
+                f"the env gives {tuple(space.shape)}"
+            )
+
+    def _predict(self, batch: np.ndarray) -> np.ndarray:
+        actions, _ = self.model.predict(batch, deterministic=True)
+        return np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
+
+    def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """One float32 ``(speed, turn)`` in ``[-1, 1]`` per agent in ``observations``."""
+        if self.mode == "shared":
+            names: Sequence[str] = list(observations)
+            if not names:
+                return {}
+            batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in names])
+            actions = self._predict(batch)
+            return {a: actions[i] for i, a in enumerate(names)}
+        missing = [a for a in self.agents if a not in observations]
+        if missing:
+            raise ValueError(f"a central policy needs every robot's observation; missing {missing}")
+        joint = np.concatenate([np.asarray(observations[a], dtype=np.float32) for a in self.agents])
+        action = self._predict(joint[None])[0]
+        return {a: action[2 * j : 2 * j + 2].copy() for j, a in enumerate(self.agents)}
+
+
+def load_learned_policy(path_or_name: str | Path) -> LearnedPolicy:
+    """A :class:`LearnedPolicy` from a ``model.zip`` (with ``policy_meta.json`` beside it), a
+    run directory holding both, or ``"pretrained"``.
+
+    Loading runs code from the archive (see the module docstring): only load trusted files.
+
+    Raises:
+        FileNotFoundError: The model or its ``policy_meta.json`` is missing (for
+            ``pretrained``: with how to train and install one).
+        ValueError: Naming the file when it is corrupt, not an SB3 PPO archive, or does not
+            match its metadata or this env.
+    """
+    path = resolve_policy_path(path_or_name)
+    check_archive(path)
+    meta = read_policy_meta(path)
+    model = load_ppo(path)
+    try:
+        return LearnedPolicy(model, meta["mode"], meta)
+    except ValueError as exc:
+        raise ValueError(f"{path} does not match its {META_NAME}: {exc}") from None
+
+
+__all__ = [
+    "META_NAME",
+    "MODES",
+    "check_archive",
+    "PRETRAINED_DIR",
+    "PRETRAINED_MODEL",
+    "LearnedPolicy",
+    "load_learned_policy",
+    "load_ppo",
+    "policy_meta",
+    "read_policy_meta",
+    "resolve_policy_path",
+    "write_policy_meta",
+]

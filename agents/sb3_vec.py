@@ -1,0 +1,505 @@
+"""Shared-parameter training: an SB3 ``VecEnv`` in which every robot is one sample stream.
+
+``MultiRobotVecEnv(scenario, n_envs=K)`` runs ``K`` copies of the parallel env and exposes
+``num_envs = 3 * K`` streams; stream ``i`` is robot ``i % 3`` of copy ``i // 3``. One PPO
+policy then learns from all robots at once (parameter sharing). Every stream of a copy gets
+the same team reward, and all of them end together.
+
+    >>> from agents.sb3_vec import MultiRobotVecEnv
+    >>> venv = MultiRobotVecEnv("clear", n_envs=2, seed=0, max_cycles=50)
+    >>> obs = venv.reset()              # (6, envs.observations.SIZE) float32
+    >>> obs, rewards, dones, infos = venv.step(actions)   # actions: (6, 2)
+
+Copies run in worker processes (``multiprocessing`` with the ``forkserver`` start method,
+``spawn`` where there is none: both are safe with PyBullet and torch in the parent) when
+``n_envs > 1``, or in this process when ``n_envs == 1`` or ``subprocess=False``. Both run the
+same code (:class:`_CopyRunner`), so they give identical results. Each worker builds its own
+env from a picklable :class:`EnvFactory`. With ``forkserver`` or ``spawn`` the script that
+creates the VecEnv needs an ``if __name__ == "__main__":`` guard.
+
+Seeds: copy ``k`` is reset with ``seed + k`` at the first reset (and after :meth:`seed`);
+every later reset, including the automatic ones, passes ``seed=None`` so each copy's
+generator continues. :meth:`MultiRobotVecEnv.seed` returns one seed per stream (the three
+streams of copy ``k`` share ``seed + k``).
+
+Automatic reset, as in SB3's own VecEnvs: when an episode ends, ``infos[i]`` holds
+``"terminal_observation"`` (the last observation of the episode) and
+``"TimeLimit.truncated"`` (the episode was cut by ``max_cycles``, so PPO bootstraps from
+that observation), and the returned observation is the first one of the next episode.
+
+Infos are small on purpose (the full info dict is not sent over the pipes): each stream's
+``info`` is :func:`agents.central.robot_info_summary`: ``reward_components``, ``collided``
+(this robot), the fusion's ``V`` and ``decision``, the ground-truth ``decision_on_target``
+and ``visible_fraction`` (this robot), and ``cycle``. Ground truth there is for logging and
+evaluation only, never a policy input.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import pickle
+import traceback
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+)
+
+import envs
+from agents.central import robot_info_summary
+
+# How long close() waits for a worker to exit before terminating it.
+CLOSE_TIMEOUT_S = 10.0
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """A picklable recipe for one parallel env: ``envs.parallel_env(scenario, **overrides)``.
+
+    Args:
+        scenario: A preset of ``envs.SCENARIOS``.
+        overrides: ``envs.EnvConfig`` overrides as ``(name, value)`` pairs (plain values).
+        render_mode: Passed to the env.
+    """
+
+    scenario: str = "hard"
+    overrides: tuple[tuple[str, Any], ...] = ()
+    render_mode: str | None = None
+
+    @classmethod
+    def create(
+        cls, scenario: str = "hard", render_mode: str | None = None, **overrides: Any
+    ) -> EnvFactory:
+        """A factory from keyword overrides, validated now (a bad value raises here, not in
+        a worker)."""
+        envs.make_config(scenario, **overrides)
+        return cls(scenario, tuple(sorted(overrides.items())), render_mode)
+
+    def __call__(self) -> envs.MultiRobotTrackingEnv:
+        return envs.parallel_env(
+            self.scenario, render_mode=self.render_mode, **dict(self.overrides)
+        )
+
+
+class _CopyRunner:
+    """One env copy seen as ``num_robots`` sample streams; used in-process and in workers."""
+
+    def __init__(self, factory: EnvFactory) -> None:
+        self.env = factory()
+        self.agents = list(self.env.possible_agents)
+
+    def _stack(self, observations: dict[str, np.ndarray]) -> np.ndarray:
+        return np.stack([observations[a] for a in self.agents]).astype(np.float32, copy=False)
+
+    def _infos(self, infos: dict[str, dict]) -> list[dict[str, Any]]:
+        return [robot_info_summary(infos, a) for a in self.agents]
+
+    def reset(self, seed: int | None, options: dict | None) -> tuple[np.ndarray, list[dict]]:
+        observations, infos = self.env.reset(seed=seed, options=options or None)
+        return self._stack(observations), self._infos(infos)
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict], list[dict] | None]:
+        """Step with a ``(num_robots, 2)`` array; reset automatically at the episode's end.
+
+        Returns observations, rewards, dones, infos and, after an automatic reset, the reset
+        infos (else None).
+        """
+        action_dict = {a: actions[j] for j, a in enumerate(self.agents)}
+        observations, rewards, terminations, truncations, infos = self.env.step(action_dict)
+        obs = self._stack(observations)
+        rews = np.array([rewards[a] for a in self.agents], dtype=np.float32)
+        terminated = np.array([terminations[a] for a in self.agents], dtype=bool)
+        truncated = np.array([truncations[a] for a in self.agents], dtype=bool)
+        dones = terminated | truncated
+        step_infos = self._infos(infos)
+        reset_infos = None
+        if not self.env.agents:  # the parallel env ends all robots together
+            for j, info in enumerate(step_infos):
+                info["terminal_observation"] = obs[j]
+                info["TimeLimit.truncated"] = bool(truncated[j] and not terminated[j])
+            obs, reset_infos = self.reset(None, None)
+        return obs, rews, dones, step_infos, reset_infos
+
+    def has_attr(self, name: str) -> bool:
+        return hasattr(self.env, name)
+
+    def get_attr(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def set_attr(self, name: str, value: Any) -> None:
+        setattr(self.env, name, value)
+
+    def env_method(self, name: str, args: tuple, kwargs: dict) -> Any:
+        return getattr(self.env, name)(*args, **kwargs)
+
+    def is_wrapped(self, wrapper_class: type) -> bool:
+        env: Any = self.env
+        while env is not None:
+            if isinstance(env, wrapper_class):
+                return True
+            env = getattr(env, "env", None)
+        return False
+
+    def spaces(self) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
+        first = self.agents[0]
+        return self.env.observation_space(first), self.env.action_space(first)
+
+    def render(self) -> np.ndarray | None:
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+_COMMANDS = (
+    "reset",
+    "step",
+    "has_attr",
+    "get_attr",
+    "set_attr",
+    "env_method",
+    "is_wrapped",
+    "spaces",
+    "render",
+)
+
+
+def _picklable_error(exc: BaseException) -> BaseException:
+    """``exc`` with the worker's traceback in its message if it pickles, else a RuntimeError."""
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:
+        return RuntimeError(f"{type(exc).__name__}: {exc}\n(worker traceback)\n{text}")
+    exc.worker_traceback = text  # type: ignore[attr-defined]
+    return exc
+
+
+def _worker(conn: Any, parent_conn: Any, factory: EnvFactory) -> None:
+    """Worker loop: build the copy, then answer ``(command, args)`` with ``(ok, result)``."""
+    parent_conn.close()
+    try:
+        runner = _CopyRunner(factory)
+    except BaseException as exc:  # report construction failures instead of dying silently
+        conn.send((False, _picklable_error(exc)))
+        conn.close()
+        return
+    conn.send((True, None))
+    try:
+        while True:
+            try:
+                command, args = conn.recv()
+            except EOFError:  # the parent went away
+                break
+            if command == "close":
+                runner.close()
+                conn.send((True, None))
+                break
+            try:
+                result = getattr(runner, command)(*args)
+            except Exception as exc:
+                conn.send((False, _picklable_error(exc)))
+                continue
+            try:  # send() pickles the whole message before writing, so a failure sends nothing
+                conn.send((True, result))
+            except Exception as exc:
+                error = TypeError(f"the result of {command} cannot be sent from the worker: {exc}")
+                conn.send((False, _picklable_error(error)))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        conn.close()
+
+
+class _LocalCopy:
+    """In-process copy with the same call interface as a worker."""
+
+    def __init__(self, factory: EnvFactory) -> None:
+        self.runner = _CopyRunner(factory)
+        self._pending: tuple[str, tuple] | None = None
+
+    def send(self, command: str, *args: Any) -> None:
+        self._pending = (command, args)
+
+    def recv(self) -> Any:
+        if self._pending is None:
+            raise RuntimeError("recv() without a pending send()")
+        command, args = self._pending
+        self._pending = None
+        return getattr(self.runner, command)(*args)
+
+    def call(self, command: str, *args: Any) -> Any:
+        return getattr(self.runner, command)(*args)
+
+    def close(self) -> None:
+        self.runner.close()
+
+
+class _RemoteCopy:
+    """A copy in a worker process, driven through a pipe."""
+
+    def __init__(self, ctx: Any, factory: EnvFactory, index: int) -> None:
+        self.index = index
+        self.conn, worker_conn = ctx.Pipe()
+        self.process = ctx.Process(
+            target=_worker,
+            args=(worker_conn, self.conn, factory),
+            daemon=True,
+            name=f"MultiRobotVecEnv-copy{index}",
+        )
+        self.process.start()
+        worker_conn.close()
+        self._waiting = False
+
+    def send(self, command: str, *args: Any) -> None:
+        if command not in _COMMANDS:
+            raise ValueError(f"unknown worker command {command!r}")
+        self.conn.send((command, args))
+        self._waiting = True
+
+    def recv(self) -> Any:
+        try:
+            ok, result = self.conn.recv()
+        except (EOFError, ConnectionError):
+            self.process.join(timeout=1.0)
+            raise RuntimeError(
+                f"env copy {self.index} (worker pid {self.process.pid}) exited unexpectedly "
+                f"(exit code {self.process.exitcode})"
+            ) from None
+        finally:
+            self._waiting = False
+        if not ok:
+            text = getattr(result, "worker_traceback", None)
+            if text and hasattr(result, "add_note"):
+                result.add_note(
+                    f"raised in env copy {self.index} (worker pid {self.process.pid}):\n{text}"
+                )
+            raise result
+        return result
+
+    def call(self, command: str, *args: Any) -> Any:
+        self.send(command, *args)
+        return self.recv()
+
+    def close(self) -> None:
+        try:
+            if self._waiting:
+                self.conn.recv()
+            self.conn.send(("close", ()))
+            self.conn.recv()
+        except (EOFError, ConnectionError, BrokenPipeError, OSError):
+            pass
+        self.process.join(timeout=CLOSE_TIMEOUT_S)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout=1.0)
+        self.conn.close()
+
+
+class MultiRobotVecEnv(VecEnv):
+    """SB3 VecEnv over ``n_envs`` copies of the parallel env, one stream per robot.
+
+    Args:
+        scenario: A preset of ``envs.SCENARIOS``.
+        n_envs: Number of env copies (``num_envs = 3 * n_envs`` streams).
+        seed: Copy ``k``'s first reset uses ``seed + k``; None leaves the copies unseeded
+            (fresh OS entropy).
+        subprocess: Run copies in worker processes; default: ``n_envs > 1``.
+        start_method: ``multiprocessing`` start method; default ``forkserver`` where it
+            exists, else ``spawn``.
+        render_mode: Passed to every copy.
+        **overrides: ``envs.EnvConfig`` fields, e.g. ``max_cycles=100``.
+
+    Raises:
+        ValueError: For a bad ``n_envs``, ``seed`` or ``start_method`` and (from the env
+            config) a bad scenario or override, before any process starts.
+    """
+
+    def __init__(
+        self,
+        scenario: str = "hard",
+        n_envs: int = 1,
+        seed: int | None = 0,
+        *,
+        subprocess: bool | None = None,
+        start_method: str | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
+            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+        if seed is not None and not (
+            isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0
+        ):
+            raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+        self.factory = EnvFactory.create(scenario, render_mode=render_mode, **overrides)
+        self.n_copies = n_envs
+        self.subprocess = n_envs > 1 if subprocess is None else bool(subprocess)
+        self.agents = list(envs.AGENTS)
+        self.num_robots = len(self.agents)
+        self._copies: list[_LocalCopy | _RemoteCopy] = []
+        self.closed = False
+        self.waiting = False
+        if self.subprocess:
+            methods = mp.get_all_start_methods()
+            if start_method is None:
+                start_method = "forkserver" if "forkserver" in methods else "spawn"
+            if start_method not in methods:
+                raise ValueError(f"start_method must be one of {methods}, got {start_method!r}")
+            self.start_method: str | None = start_method
+            ctx = mp.get_context(start_method)
+            self._copies = [_RemoteCopy(ctx, self.factory, k) for k in range(n_envs)]
+            try:
+                for copy in self._copies:  # wait for every worker's "ready"
+                    copy.recv()
+            except BaseException:
+                self.close()
+                raise
+        else:
+            self.start_method = None
+            self._copies = [_LocalCopy(self.factory) for _ in range(n_envs)]
+        observation_space, action_space = self._copies[0].call("spaces")
+        super().__init__(self.num_robots * n_envs, observation_space, action_space)
+        self._actions: np.ndarray | None = None
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        if seed is not None:
+            self.seed(int(seed))
+
+    # ----------------------------------------------------------------- index mapping
+    def _indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, (int, np.integer)):
+            out = [int(indices)]
+        elif isinstance(indices, Iterable):
+            out = [int(i) for i in indices]
+        else:
+            raise TypeError(
+                f"indices must be None, an int or an iterable of ints, got {type(indices).__name__}"
+            )
+        for i in out:
+            if not 0 <= i < self.num_envs:
+                raise IndexError(f"stream index {i} out of range [0, {self.num_envs})")
+        return out
+
+    def _per_copy(self, indices: VecEnvIndices, command: str, *args: Any) -> list[Any]:
+        """Run ``command`` once per copy that the stream ``indices`` touch; one result per
+        index (the streams of a copy share its result)."""
+        streams = self._indices(indices)
+        copies = list(dict.fromkeys(i // self.num_robots for i in streams))
+        for k in copies:
+            self._copies[k].send(command, *args)
+        results = {k: self._copies[k].recv() for k in copies}
+        return [results[i // self.num_robots] for i in streams]
+
+    # -------------------------------------------------------------------- VecEnv API
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed the next reset: copy ``k`` with ``seed + k`` (random base when None).
+
+        Returns one seed per stream (streams of copy ``k`` share ``seed + k``).
+        """
+        if seed is None:
+            seed = int(np.random.default_rng().integers(0, 2**31 - 1))
+        self._seeds = [int(seed) + i // self.num_robots for i in range(self.num_envs)]
+        return list(self._seeds)
+
+    def reset(self) -> VecEnvObs:
+        if self.waiting:
+            raise RuntimeError("reset() called while a step is pending; call step_wait() first")
+        for k, copy in enumerate(self._copies):
+            first = k * self.num_robots
+            copy.send("reset", self._seeds[first], dict(self._options[first]) or None)
+        results = [copy.recv() for copy in self._copies]
+        self._reset_seeds()
+        self._reset_options()
+        obs = np.concatenate([o for o, _ in results])
+        self.reset_infos = [info for _, infos in results for info in infos]
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self.waiting:
+            raise RuntimeError("step_async() called twice without step_wait()")
+        arr = np.asarray(actions)
+        shape = (self.num_envs, *self.action_space.shape)
+        if arr.shape != shape:
+            raise ValueError(
+                f"actions must have shape {shape} (one action per robot stream), got {arr.shape}"
+            )
+        per_copy = arr.reshape(self.n_copies, self.num_robots, *self.action_space.shape)
+        for copy, acts in zip(self._copies, per_copy, strict=True):
+            copy.send("step", acts)
+        self.waiting = True
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if not self.waiting:
+            raise RuntimeError("step_wait() called without step_async()")
+        try:
+            results = [copy.recv() for copy in self._copies]
+        finally:
+            self.waiting = False
+        obs = np.concatenate([r[0] for r in results])
+        rewards = np.concatenate([r[1] for r in results])
+        dones = np.concatenate([r[2] for r in results])
+        infos = [info for r in results for info in r[3]]
+        for k, r in enumerate(results):
+            if r[4] is not None:
+                first = k * self.num_robots
+                self.reset_infos[first : first + self.num_robots] = r[4]
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self.closed = True
+        for copy in self._copies:
+            copy.close()
+        self.waiting = False
+
+    def has_attr(self, attr_name: str) -> bool:
+        return all(self._per_copy(None, "has_attr", attr_name))
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return self._per_copy(indices, "get_attr", attr_name)
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        self._per_copy(indices, "set_attr", attr_name, value)
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        """Call ``method_name`` once per copy touched by ``indices``; one result per index."""
+        return self._per_copy(indices, "env_method", method_name, method_args, method_kwargs)
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        return self._per_copy(indices, "is_wrapped", wrapper_class)
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One rendered mosaic per copy (not per stream)."""
+        for copy in self._copies:
+            copy.send("render")
+        return [copy.recv() for copy in self._copies]
+
+    def __del__(self) -> None:  # best effort: workers are daemons anyway
+        try:
+            if not getattr(self, "closed", True):
+                self.close()
+        except Exception:
+            pass
+
+
+__all__ = ["EnvFactory", "MultiRobotVecEnv"]
