@@ -454,6 +454,8 @@ def train(
     verbose: bool = False,
     command: str | None = None,
     n_steps: int | None = None,
+    init: str = "random",
+    bc_episodes: int = 12,
 ) -> TrainResult:
     """Train PPO as the module docstring describes; the arguments mirror the CLI flags.
 
@@ -463,6 +465,9 @@ def train(
         command: The command line to record in ``config.json`` (the CLI passes it).
         n_steps: Rollout length per env instead of :func:`rollout_size`'s choice (a positive
             multiple of 4; ignored on resume, which keeps the checkpoint's).
+        init: ``random`` (PPO's initialisation) or ``heuristic`` (behaviour-clone the
+            heuristic first, shared mode only; see ``agents.warmstart``).
+        bc_episodes: Demonstration episodes for ``init="heuristic"``.
 
     Raises:
         ValueError: For bad arguments (see :func:`check_arguments`).
@@ -482,8 +487,17 @@ def train(
         "tensorboard": tensorboard,
         "resume": None if resume is None else str(resume),
         "max_cycles": max_cycles,
+        "init": init,
+        "bc_episodes": bc_episodes,
     }
-    overrides = check_arguments(**{**args, "out": out, "resume": resume})
+    checked = {k: v for k, v in args.items() if k not in ("init", "bc_episodes")}
+    overrides = check_arguments(**{**checked, "out": out, "resume": resume})
+    if init not in ("random", "heuristic"):
+        raise ValueError(f"init must be 'random' or 'heuristic', got {init!r}")
+    if init == "heuristic" and (mode != "shared" or resume is not None):
+        raise ValueError("init='heuristic' needs mode 'shared' and no resume")
+    if not (_is_int(bc_episodes) and bc_episodes >= 1):
+        raise ValueError(f"bc_episodes must be an integer >= 1, got {bc_episodes!r}")
     if n_steps is not None and not (
         _is_int(n_steps) and n_steps >= N_MINIBATCHES and n_steps % N_MINIBATCHES == 0
     ):
@@ -518,6 +532,12 @@ def train(
                 verbose=0,
                 **PPO_HYPERPARAMETERS,
             )
+        warm = {}
+        if init == "heuristic":
+            from agents.warmstart import behaviour_clone, collect_demonstrations
+
+            demo_x, demo_y = collect_demonstrations(scenario, bc_episodes, seed, overrides)
+            warm = behaviour_clone(model, demo_x, demo_y, seed=seed)
         formats = ["csv"] + (["tensorboard"] if tensorboard else [])
         model.set_logger(configure(str(out / "logs"), formats))
         start_timesteps = int(model.num_timesteps)
@@ -536,6 +556,7 @@ def train(
             "eval_seed_base": EVAL_SEED_BASE,
             "train_seeds": [seed + k for k in range(n_envs)],
             "versions": _versions(),
+            "warm_start": warm,
         }
         (out / "config.json").write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
         learned.write_policy_meta(checkpoint_dir, meta)
@@ -675,6 +696,15 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="episode length in env steps (default: the scenario's)",
     )
+    parser.add_argument(
+        "--init",
+        default="random",
+        help="random (PPO's initialisation) or heuristic (behaviour-clone the heuristic "
+        "first; shared mode only)",
+    )
+    parser.add_argument(
+        "--bc-episodes", type=int, default=12, help="demonstration episodes for --init heuristic"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -685,7 +715,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
-        check_arguments(**kwargs)
+        check_arguments(**{k: v for k, v in kwargs.items() if k not in ("init", "bc_episodes")})
+        if ns.init not in ("random", "heuristic"):
+            raise ValueError(f"--init must be 'random' or 'heuristic', got {ns.init!r}")
+        if ns.init == "heuristic" and (ns.mode != "shared" or ns.resume is not None):
+            raise ValueError("--init heuristic needs --mode shared and no --resume")
+        if ns.bc_episodes < 1:
+            raise ValueError(f"--bc-episodes must be >= 1, got {ns.bc_episodes}")
         Path(ns.out).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:
         parser.error(str(exc))
