@@ -27,7 +27,6 @@ class Camera:
         self.mount_forward_m = cfg.camera_mount_forward_m
         self.mount_height_m = cfg.camera_mount_height_m
         self.pitch_deg = cfg.camera_pitch_deg
-        self._pitch_rad = np.deg2rad(cfg.camera_pitch_deg)
         self.projection_matrix = p.computeProjectionMatrixFOV(
             cfg.fov_deg, cfg.image_width / cfg.image_height, cfg.near_m, cfg.far_m)
 
@@ -38,12 +37,8 @@ class Camera:
         return CameraPose(eye, float(yaw), self.pitch_deg)
 
     def view_matrix(self, pose: CameraPose) -> tuple[float, ...]:
-        cp, sp = np.cos(self._pitch_rad), np.sin(self._pitch_rad)
-        cy, sy = np.cos(pose.yaw_rad), np.sin(pose.yaw_rad)
-        forward = np.array([cy * cp, sy * cp, -sp])
-        right = np.array([sy, -cy, 0.0])
-        up = np.cross(right, forward)
-        eye = np.asarray(pose.eye_xyz, dtype=np.float64)
+        _, up, forward = pose.basis
+        eye = pose.eye
         return p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), up.tolist())
 
     def render(self, client: int, pose: CameraPose, light: Light

@@ -127,12 +127,10 @@ class CameraPose:
             )
         object.__setattr__(self, "eye_xyz", tuple(float(c) for c in eye))
         yaw, pitch = float(self.yaw_rad), math.radians(self.pitch_deg)
-        forward = np.array(
-            [math.cos(yaw) * math.cos(pitch), math.sin(yaw) * math.cos(pitch), -math.sin(pitch)]
-        )
-        right = np.array([math.sin(yaw), -math.cos(yaw), 0.0])
-        up = np.cross(right, forward)
-        basis = np.stack([right, up, forward])
+        cy, sy, cp, sp = math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch)
+        # Rows right, up = right x forward (written out: this runs for every camera frame),
+        # forward.
+        basis = np.array([[sy, -cy, 0.0], [cy * sp, sy * sp, cp], [cy * cp, sy * cp, -sp]])
         basis.setflags(write=False)
         object.__setattr__(self, "_basis", basis)
 
