@@ -456,6 +456,7 @@ def train(
     n_steps: int | None = None,
     init: str = "random",
     bc_episodes: int = 12,
+    learning_rate: float | None = None,
 ) -> TrainResult:
     """Train PPO as the module docstring describes; the arguments mirror the CLI flags.
 
@@ -468,6 +469,8 @@ def train(
         init: ``random`` (PPO's initialisation) or ``heuristic`` (behaviour-clone the
             heuristic first, shared mode only; see ``agents.warmstart``).
         bc_episodes: Demonstration episodes for ``init="heuristic"``.
+        learning_rate: PPO's learning rate instead of ``PPO_HYPERPARAMETERS``'s (a cloned
+            actor wants a smaller one while the critic catches up).
 
     Raises:
         ValueError: For bad arguments (see :func:`check_arguments`).
@@ -489,8 +492,10 @@ def train(
         "max_cycles": max_cycles,
         "init": init,
         "bc_episodes": bc_episodes,
+        "learning_rate": learning_rate,
     }
-    checked = {k: v for k, v in args.items() if k not in ("init", "bc_episodes")}
+    extra = ("init", "bc_episodes", "learning_rate")
+    checked = {k: v for k, v in args.items() if k not in extra}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
     if init not in ("random", "heuristic"):
         raise ValueError(f"init must be 'random' or 'heuristic', got {init!r}")
@@ -498,6 +503,12 @@ def train(
         raise ValueError("init='heuristic' needs mode 'shared' and no resume")
     if not (_is_int(bc_episodes) and bc_episodes >= 1):
         raise ValueError(f"bc_episodes must be an integer >= 1, got {bc_episodes!r}")
+    if learning_rate is not None and not (isinstance(learning_rate, float) and
+                                          0 < learning_rate < 1):
+        raise ValueError(f"learning_rate must be a number in (0, 1), got {learning_rate!r}")
+    hyper = dict(PPO_HYPERPARAMETERS)
+    if learning_rate is not None:
+        hyper["learning_rate"] = learning_rate
     if n_steps is not None and not (
         _is_int(n_steps) and n_steps >= N_MINIBATCHES and n_steps % N_MINIBATCHES == 0
     ):
@@ -530,7 +541,7 @@ def train(
                 seed=seed,
                 device="cpu",
                 verbose=0,
-                **PPO_HYPERPARAMETERS,
+                **hyper,
             )
         warm = {}
         if init == "heuristic":
@@ -551,7 +562,7 @@ def train(
             "n_steps": n_steps,
             "batch_size": batch_size,
             "start_timesteps": start_timesteps,
-            "ppo": {**PPO_HYPERPARAMETERS, "policy": "MlpPolicy", "n_minibatches": N_MINIBATCHES},
+            "ppo": {**hyper, "policy": "MlpPolicy", "n_minibatches": N_MINIBATCHES},
             "env_overrides": overrides,
             "eval_seed_base": EVAL_SEED_BASE,
             "train_seeds": [seed + k for k in range(n_envs)],
@@ -705,6 +716,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--bc-episodes", type=int, default=12, help="demonstration episodes for --init heuristic"
     )
+    parser.add_argument(
+        "--learning-rate", type=float, default=None,
+        help=f"PPO learning rate in (0, 1) (default {PPO_HYPERPARAMETERS['learning_rate']})",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -715,7 +730,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
-        check_arguments(**{k: v for k, v in kwargs.items() if k not in ("init", "bc_episodes")})
+        extra = ("init", "bc_episodes", "learning_rate")
+        check_arguments(**{k: v for k, v in kwargs.items() if k not in extra})
+        if ns.learning_rate is not None and not 0 < ns.learning_rate < 1:
+            raise ValueError(f"--learning-rate must be in (0, 1), got {ns.learning_rate}")
         if ns.init not in ("random", "heuristic"):
             raise ValueError(f"--init must be 'random' or 'heuristic', got {ns.init!r}")
         if ns.init == "heuristic" and (ns.mode != "shared" or ns.resume is not None):
