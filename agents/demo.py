@@ -7,7 +7,7 @@ first episode of the first policy, with the fusion overlays), the weight plots o
 episode, and the paper's experiment replayed (``paper/voting_weights.png`` like Fig. 4,
 ``paper/feature_weights.png`` like Fig. 5).
 
-Usage: ``python -m agents.demo [--out runs/demo] [--episodes 3] [--seed 900000]``
+Usage: ``python -m agents.demo [--out runs/demo] [--episodes 3] [--seed 910000]``
 """
 
 from __future__ import annotations
@@ -75,7 +75,8 @@ def main(argv: list[str] | None = None) -> None:
                                      description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/demo"))
     parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--seed", type=int, default=900_000)
+    parser.add_argument("--seed", type=int, default=910_000,
+                        help="first test seed (900000+ are the validation seeds of training)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
