@@ -483,6 +483,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.max_cycles is not None and args.max_cycles < 1:
         parser.error(f"--max-cycles must be >= 1, got {args.max_cycles}")
+    if args.seed < 0:
+        parser.error(f"--seed must be >= 0, got {args.seed}")
     for option, path in (("--json", args.json), ("--trace", args.trace), ("--video", args.video)):
         if path is not None:
             _check_output_file(parser, option, path)
@@ -507,7 +509,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         )
     except (ValueError, FileNotFoundError) as exc:
         # FileNotFoundError: a perception model file is missing (named in the message).
-        parser.error(str(exc))
+        message = str(exc)
+        if message.startswith(("unknown policy", "policy ")):
+            message = f"--policy: {message}"
+        parser.error(message)
     result = run.execute()
     if args.json is not None:
         _write_json(args.json, result)

@@ -82,8 +82,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._observation_space = {
             a: gymnasium.spaces.Box(obs_table.LOW, obs_table.HIGH, dtype=np.float32)
             for a in self.possible_agents}
+        models = load_models(self.config.model_dir)  # before the world: no leak on error
         self._world = World(self.config)
-        models = load_models(self.config.model_dir)
         self._perception = [RobotPerception(models) for _ in range(NUM_ROBOTS)]
         cfg = self.config
         self._fusion = TeamFusion(FusionConfig(

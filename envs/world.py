@@ -8,6 +8,7 @@ used and fully deterministic.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +58,8 @@ class World:
         self.client = p.connect(p.DIRECT)
         if self.client < 0:
             raise RuntimeError("could not open a PyBullet DIRECT connection")
+        # A world dropped without close() still releases its connection when collected.
+        self._finalizer = weakref.finalize(self, _disconnect, self.client)
         self.camera = Camera(cfg)
         self.layout: Layout | None = None
         self.robot_poses = np.zeros((NUM_ROBOTS, 3))
@@ -191,9 +194,13 @@ class World:
         return visible / len(pts)
 
     def close(self) -> None:
-        if self.client is not None and self.client >= 0:
-            try:
-                p.disconnect(physicsClientId=self.client)
-            except p.error:
-                pass
-            self.client = -1
+        """Release the PyBullet connection (idempotent)."""
+        self._finalizer()
+        self.client = -1
+
+
+def _disconnect(client: int) -> None:
+    try:
+        p.disconnect(physicsClientId=client)
+    except p.error:
+        pass

@@ -376,7 +376,11 @@ def _read_npz(path: str) -> dict[str, NDArray[Any]]:
         if not isinstance(data, np.lib.npyio.NpzFile):
             raise ValueError("it holds a single .npy array, not an .npz archive")
         with data:
-            return {key: data[key] for key in data.files}
+            arrays = {key: data[key] for key in data.files}
+        for key, value in arrays.items():
+            if not isinstance(value, np.ndarray):  # numpy returns raw bytes for non-.npy
+                raise ValueError(f"member {key!r} is not a .npy array")
+        return arrays
     # Parsing a damaged file can fail inside zipfile, zlib or numpy's format reader with
     # many exception types; the caller only needs to know that this is not a model file.
     except Exception as err:

@@ -207,6 +207,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
             parser.error(f"--{name} must be >= 1, got {getattr(args, name)}")
     if args.frames < 2:
         parser.error(f"--frames must be >= 2, got {args.frames}")
+    if args.seed < 0:
+        parser.error(f"--seed must be >= 0, got {args.seed}")
+    if args.models is not None and not args.models.is_dir():
+        parser.error(f"--models must be an existing model directory, got {str(args.models)!r}")
     if not args.json.parent.exists():
         parser.error(f"--json: directory {str(args.json.parent)!r} does not exist")
     return args

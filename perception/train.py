@@ -70,8 +70,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error(f"--validation-scenes must be >= 1, got {args.validation_scenes}")
     if args.landmarks < 10:
         parser.error(f"--landmarks must be >= 10, got {args.landmarks}")
-    if not args.C > 0:
-        parser.error(f"--C must be > 0, got {args.C}")
+    if not 0 < args.C < float("inf"):
+        parser.error(f"--C must be a finite number > 0, got {args.C}")
+    if args.seed < 0:
+        parser.error(f"--seed must be >= 0, got {args.seed}")
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out must be a directory, got the file {str(args.out)!r}")
     return args
 
 
@@ -80,7 +84,7 @@ def main(argv: list[str] | None = None) -> dict:
     from envs.crops import KINDS, render_crops  # simulator side; see the module docstring
 
     t0 = time.perf_counter()
-    n_fit = max(1, int(round(args.scenes * FIT_FRACTION)))
+    n_fit = min(args.scenes - 1, max(1, int(round(args.scenes * FIT_FRACTION))))
     fit = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit)], args.views, seed=args.seed)
     cal = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit, args.scenes)], args.views,
                        seed=args.seed + 1)
