@@ -133,7 +133,7 @@ def tracking_report(models, sequences: int, frames: int, seed: int) -> dict:
     from envs.layout import random_layout, sample_light
     from envs.scenarios import make_config
     from envs.world import NUM_ROBOTS, World
-    from perception.pipeline import RobotPerception
+    from perception.pipeline import RobotPerception, box_iou
 
     rng = np.random.default_rng(seed)
     cfg = make_config("hard")
@@ -177,10 +177,7 @@ def tracking_report(models, sequences: int, frames: int, seed: int) -> dict:
                 errors.append(float("inf"))
                 continue
             pred = m.boxes[m.tracked_index]
-            ix = max(0.0, min(pred[0] + pred[2], gt[0] + gt[2]) - max(pred[0], gt[0]))
-            iy = max(0.0, min(pred[1] + pred[3], gt[1] + gt[3]) - max(pred[1], gt[1]))
-            inter = ix * iy
-            ious.append(inter / (pred[2] * pred[3] + gt[2] * gt[3] - inter))
+            ious.append(float(box_iou(pred[None, :], np.asarray(gt, dtype=np.float64))[0]))
             errors.append(float(np.hypot(pred[0] + pred[2] / 2 - gt[0] - gt[2] / 2,
                                          pred[1] + pred[3] / 2 - gt[1] - gt[3] / 2)))
     world.close()
