@@ -11,7 +11,8 @@ what count on a noisy shared machine):
 - ``env_steps_per_s``: the full env step (perception, fusion, observations, ground truth);
 - ``ratio`` = env / floor, and a per-stage breakdown of the step in ms;
 - ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with 2
-  env copies in 2 subprocesses, ``vec_speedup_2proc`` against 1 copy in-process;
+  env copies in 2 subprocesses, ``vec_speedup_2proc`` against 1 copy in-process (medians of
+  3 alternating runs each);
 - ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv, and its ratio to
   ``vec_agent_steps_per_s``.
 
@@ -151,8 +152,12 @@ def main(argv: list[str] | None = None) -> dict:
               "env_steps_per_s": full, "ratio": full / floor,
               "render_ms_per_frame": render_ms, "stage_ms_per_step": stages}
     if not args.no_vec:
-        one = vec_agent_steps_per_s(1, args.steps // 2, args.seed)
-        two = vec_agent_steps_per_s(2, args.steps // 2, args.seed)
+        # The machine is shared and noisy: alternate the two set-ups and take medians.
+        ones, twos = [], []
+        for _ in range(3):
+            ones.append(vec_agent_steps_per_s(1, args.steps // 2, args.seed))
+            twos.append(vec_agent_steps_per_s(2, args.steps // 2, args.seed))
+        one, two = float(np.median(ones)), float(np.median(twos))
         ppo = ppo_agent_steps_per_s(2, args.steps * 3, args.seed)
         result.update({"vec_agent_steps_per_s_1proc": one, "vec_agent_steps_per_s": two,
                        "vec_speedup_2proc": two / one, "ppo_agent_steps_per_s": ppo,
