@@ -179,7 +179,7 @@ class EnvConfig:
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
-        return tuple(f.name for f in dataclasses.fields(cls) )
+        return tuple(f.name for f in dataclasses.fields(cls))
 
     def replace(self, **overrides: Any) -> EnvConfig:
         """A copy with ``overrides`` applied; unknown keys raise ``ValueError``."""
