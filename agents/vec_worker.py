@@ -1,0 +1,179 @@
+"""The worker side of ``agents.sb3_vec.MultiRobotVecEnv``: one env copy and its command loop.
+
+Kept free of Stable-Baselines3 and torch, so that worker processes (which import this
+module to run ``_worker``) start fast and stay small.
+"""
+
+from __future__ import annotations
+
+import pickle
+import traceback
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+import envs
+from agents.central import robot_info_summary
+
+
+@dataclass(frozen=True)
+class EnvFactory:
+    """A picklable recipe for one parallel env: ``envs.parallel_env(scenario, **overrides)``.
+
+    Args:
+        scenario: A preset of ``envs.SCENARIOS``.
+        overrides: ``envs.EnvConfig`` overrides as ``(name, value)`` pairs (plain values).
+        render_mode: Passed to the env.
+    """
+
+    scenario: str = "hard"
+    overrides: tuple[tuple[str, Any], ...] = ()
+    render_mode: str | None = None
+
+    @classmethod
+    def create(
+        cls, scenario: str = "hard", render_mode: str | None = None, **overrides: Any
+    ) -> EnvFactory:
+        """A factory from keyword overrides, validated now (a bad value raises here, not in
+        a worker)."""
+        envs.make_config(scenario, **overrides)
+        return cls(scenario, tuple(sorted(overrides.items())), render_mode)
+
+    def __call__(self) -> envs.MultiRobotTrackingEnv:
+        return envs.parallel_env(
+            self.scenario, render_mode=self.render_mode, **dict(self.overrides)
+        )
+
+
+class _CopyRunner:
+    """One env copy seen as ``num_robots`` sample streams; used in-process and in workers."""
+
+    def __init__(self, factory: EnvFactory) -> None:
+        self.env = factory()
+        self.agents = list(self.env.possible_agents)
+
+    def _stack(self, observations: dict[str, np.ndarray]) -> np.ndarray:
+        return np.stack([observations[a] for a in self.agents]).astype(np.float32, copy=False)
+
+    def _infos(self, infos: dict[str, dict]) -> list[dict[str, Any]]:
+        return [robot_info_summary(infos, a) for a in self.agents]
+
+    def reset(self, seed: int | None, options: dict | None) -> tuple[np.ndarray, list[dict]]:
+        observations, infos = self.env.reset(seed=seed, options=options or None)
+        return self._stack(observations), self._infos(infos)
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict], list[dict] | None]:
+        """Step with a ``(num_robots, 2)`` array; reset automatically at the episode's end.
+
+        Returns observations, rewards, dones, infos and, after an automatic reset, the reset
+        infos (else None).
+        """
+        action_dict = {a: actions[j] for j, a in enumerate(self.agents)}
+        observations, rewards, terminations, truncations, infos = self.env.step(action_dict)
+        obs = self._stack(observations)
+        rews = np.array([rewards[a] for a in self.agents], dtype=np.float32)
+        terminated = np.array([terminations[a] for a in self.agents], dtype=bool)
+        truncated = np.array([truncations[a] for a in self.agents], dtype=bool)
+        dones = terminated | truncated
+        step_infos = self._infos(infos)
+        reset_infos = None
+        if not self.env.agents:  # the parallel env ends all robots together
+            for j, info in enumerate(step_infos):
+                info["terminal_observation"] = obs[j]
+                info["TimeLimit.truncated"] = bool(truncated[j] and not terminated[j])
+            obs, reset_infos = self.reset(None, None)
+        return obs, rews, dones, step_infos, reset_infos
+
+    def has_attr(self, name: str) -> bool:
+        return hasattr(self.env, name)
+
+    def get_attr(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def set_attr(self, name: str, value: Any) -> None:
+        setattr(self.env, name, value)
+
+    def env_method(self, name: str, args: tuple, kwargs: dict) -> Any:
+        return getattr(self.env, name)(*args, **kwargs)
+
+    def is_wrapped(self, wrapper_class: type) -> bool:
+        env: Any = self.env
+        while env is not None:
+            if isinstance(env, wrapper_class):
+                return True
+            env = getattr(env, "env", None)
+        return False
+
+    def spaces(self) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
+        first = self.agents[0]
+        return self.env.observation_space(first), self.env.action_space(first)
+
+    def render(self) -> np.ndarray | None:
+        return self.env.render()
+
+    def close(self) -> None:
+        self.env.close()
+
+
+_COMMANDS = (
+    "reset",
+    "step",
+    "has_attr",
+    "get_attr",
+    "set_attr",
+    "env_method",
+    "is_wrapped",
+    "spaces",
+    "render",
+)
+
+
+def _picklable_error(exc: BaseException) -> BaseException:
+    """``exc`` with the worker's traceback in its message if it pickles, else a RuntimeError."""
+    text = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    try:
+        pickle.loads(pickle.dumps(exc))
+    except Exception:
+        return RuntimeError(f"{type(exc).__name__}: {exc}\n(worker traceback)\n{text}")
+    exc.worker_traceback = text  # type: ignore[attr-defined]
+    return exc
+
+
+def _worker(conn: Any, parent_conn: Any, factory: EnvFactory) -> None:
+    """Worker loop: build the copy, then answer ``(command, args)`` with ``(ok, result)``."""
+    parent_conn.close()
+    try:
+        runner = _CopyRunner(factory)
+    except BaseException as exc:  # report construction failures instead of dying silently
+        conn.send((False, _picklable_error(exc)))
+        conn.close()
+        return
+    conn.send((True, None))
+    try:
+        while True:
+            try:
+                command, args = conn.recv()
+            except EOFError:  # the parent went away
+                break
+            if command == "close":
+                runner.close()
+                conn.send((True, None))
+                break
+            try:
+                result = getattr(runner, command)(*args)
+            except Exception as exc:
+                conn.send((False, _picklable_error(exc)))
+                continue
+            try:  # send() pickles the whole message before writing, so a failure sends nothing
+                conn.send((True, result))
+            except Exception as exc:
+                error = TypeError(f"the result of {command} cannot be sent from the worker: {exc}")
+                conn.send((False, _picklable_error(error)))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        conn.close()
