@@ -231,7 +231,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 perception.stop_tracking()
         t4 = perf_counter()
         # Ground truth: evaluation and reward only.
-        self._visible = np.array([world.visible_fraction(j) for j in range(NUM_ROBOTS)])
+        self._visible = np.array([world.visible_fraction(j, f.pose)
+                                  for j, f in enumerate(self._frames)])
         stages = self._stage_seconds
         stages["render"] += t1 - t0
         stages["perception"] += t2 - t1
@@ -357,7 +358,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         ys, xs = np.nonzero(seg == target_id)
         box = None if len(xs) == 0 else (int(xs.min()), int(ys.min()),
                                          int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1))
-        names = {bid: o.name for bid, o in zip(world.body_ids, self._layout.objects, strict=False)}
+        names = world.object_names
         in_view = tuple(sorted(names[i - 1] for i in np.nonzero(counts)[0]
                                if (i - 1) in names))
         tx, ty, tyaw = world.object_poses[0]

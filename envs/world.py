@@ -66,6 +66,7 @@ class World:
         self.object_poses = np.zeros((0, 3))
         self.object_arc_m = np.zeros(0)
         self.body_ids: list[int] = []
+        self.object_names: dict[int, str] = {}
         self.robot_ids: list[int] = []
         self.walls = Obstacles(arena_walls(cfg), np.zeros((0, 3)))
         self.static = self.walls
@@ -83,6 +84,8 @@ class World:
                      WALL_RGB, yaw)
         self.layout = layout
         self.body_ids = [make_object(c, o) for o in layout.objects]
+        self.object_names = {bid: o.name
+                             for bid, o in zip(self.body_ids, layout.objects, strict=True)}
         self.robot_ids = [make_robot(c, cfg.robot_radius_m, *s) for s in layout.robot_starts]
         self.robot_poses = np.array(layout.robot_starts, dtype=np.float64)
         self.object_poses = np.array([(o.x, o.y, o.yaw) for o in layout.objects])
@@ -123,10 +126,7 @@ class World:
                                                       others):
                 nx, ny = x, y
                 collided[j] = True
-            self.robot_poses[j] = (nx, ny, nyaw)
-            p.resetBasePositionAndOrientation(
-                self.robot_ids[j], (nx, ny, 0.0), p.getQuaternionFromEuler((0, 0, nyaw)),
-                physicsClientId=self.client)
+            self.set_robot_pose(j, nx, ny, nyaw)
         return collided
 
     def set_robot_pose(self, j: int, x: float, y: float, yaw: float) -> None:
@@ -174,10 +174,11 @@ class World:
         return np.column_stack([x + c * pts[:, 0] - s * pts[:, 1],
                                 y + s * pts[:, 0] + c * pts[:, 1], pts[:, 2]])
 
-    def visible_fraction(self, j: int) -> float:
+    def visible_fraction(self, j: int, pose: CameraPose | None = None) -> float:
         """Ground truth: fraction of the target's sample points inside robot ``j``'s view
-        frustum with a free line of sight (ray casts). 1 = fully visible, 0 = not seen."""
-        pose = self.camera_pose(j)
+        frustum with a free line of sight (ray casts). 1 = fully visible, 0 = not seen.
+        ``pose`` is robot ``j``'s camera pose when the caller already has it."""
+        pose = self.camera_pose(j) if pose is None else pose
         pts = self.target_sample_points()
         uv, depth = project_points(pts, self.camera.model, pose)
         in_view = ((depth > self.cfg.near_m) & (depth < self.cfg.far_m) & (uv[:, 0] >= 0)

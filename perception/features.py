@@ -313,13 +313,15 @@ def hs_histograms(
 
 
 def extract_features(
-    image: NDArray[np.uint8], boxes: ArrayLike
+    image: NDArray[np.uint8], boxes: ArrayLike, hsv: NDArray[np.uint8] | None = None
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Both features of the boxes of one RGB image, validating and converting it once.
 
     Args:
         image: RGB ``uint8`` array ``(H, W, 3)``.
         boxes: ``(N, 4)`` boxes ``(x, y, w, h)`` in px; clamped to the image.
+        hsv: the same image already converted with ``cv2.COLOR_RGB2HSV`` (e.g. by the
+            proposal stage), or None to convert it here.
 
     Returns:
         ``(hog, hs)``: ``(N, HOG_DIM)`` and ``(N, HS_DIM)`` float32 arrays.
@@ -329,5 +331,8 @@ def extract_features(
     """
     image = _check_image(image)
     bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
-    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    if hsv is None:
+        hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    elif _check_image(hsv, "hsv").shape != image.shape:
+        raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
     return _hog_from_bounds(image, bounds), _hs_from_bounds(hsv, bounds)

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.classifier import LinearScoreModel
-from perception.features import hog_features, hs_histograms
+from perception.features import extract_features
 from perception.kcf import MIN_BOX_SIZE_PX, KCFConfig, KCFTracker
 from perception.models import load_models
 from perception.proposals import ProposalConfig, ProposalExtractor
@@ -105,8 +105,7 @@ class RobotPerception:
         if len(boxes) == 0:
             return np.zeros((0, 2))
         t0 = perf_counter()
-        hog = hog_features(image, boxes)
-        hs = hs_histograms(hsv, boxes, is_hsv=True)
+        hog, hs = extract_features(image, boxes, hsv)
         t1 = perf_counter()
         scores = np.column_stack([self.hog_model.score(hog), self.hs_model.score(hs)])
         t2 = perf_counter()

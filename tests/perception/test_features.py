@@ -203,3 +203,14 @@ def test_bad_shapes_raise_value_error() -> None:
         hog_features(image[:, :, 0], [[0, 0, 4, 4]])
     with pytest.raises(ValueError, match="image"):
         extract_features(image.astype(np.float32), [[0, 0, 4, 4]])
+
+
+def test_extract_features_reuses_a_given_hsv_image() -> None:
+    image = _textured_image(7)
+    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    hog_a, hs_a = extract_features(image, BOXES)
+    hog_b, hs_b = extract_features(image, BOXES, hsv)
+    np.testing.assert_array_equal(hog_a, hog_b)
+    np.testing.assert_array_equal(hs_a, hs_b)
+    with pytest.raises(ValueError, match="hsv must have the image's shape"):
+        extract_features(image, BOXES, hsv[:10])
