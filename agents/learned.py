@@ -16,7 +16,10 @@ written by ``agents.train``). ``pretrained`` is the pair shipped in ``agents/pre
 Modes: ``shared`` (one policy applied to every robot's own observation, one batched
 ``predict`` over the three) and ``central`` (one policy on the concatenated observations,
 robot_0 first; its 6-d action is split into the three ``(speed, turn)`` commands).
-Actions are deterministic (the policy's mean), clipped to ``[-1, 1]``.
+Actions are deterministic (the policy's mean), clipped to ``[-1, 1]``. A policy trained
+with ``--prior heuristic`` (``"prior"`` in its metadata) is a residual on the heuristic: it
+runs a fresh :class:`agents.policies.HeuristicPolicy` beside the network and commands
+``clip(heuristic + residual_scale * network, -1, 1)`` (see ``agents.residual``).
 
 Security: an SB3 ``.zip`` may contain pickled Python objects, and loading it can run code
 from it. Only load files you trust (your own runs, the shipped ``pretrained``).
@@ -34,6 +37,7 @@ from typing import Any
 import numpy as np
 
 import envs
+from agents.residual import DEFAULT_RESIDUAL_SCALE, HeuristicPrior, check_prior, policy_obs_size
 from envs import observations as obs_table
 
 MODES = ("shared", "central")
@@ -45,10 +49,20 @@ PRETRAINED_MODEL = PRETRAINED_DIR / "model.zip"
 _SB3_ENTRIES = ("data", "policy.pth")
 
 
-def policy_meta(mode: str, scenario: str, env_overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """The ``policy_meta.json`` content for a policy trained in ``mode`` on ``scenario``."""
+def policy_meta(
+    mode: str,
+    scenario: str,
+    env_overrides: Mapping[str, Any],
+    prior: str = "none",
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+) -> dict[str, Any]:
+    """The ``policy_meta.json`` content for a policy trained in ``mode`` on ``scenario``
+    (with ``prior``: see ``agents.residual``)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+    check_prior(prior, residual_scale)
+    if prior != "none" and mode != "shared":
+        raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
     return {
         "format": META_FORMAT,
         "algorithm": "PPO",
@@ -59,6 +73,8 @@ def policy_meta(mode: str, scenario: str, env_overrides: Mapping[str, Any]) -> d
         "observation_fields": [f.name for f in obs_table.FIELDS],
         "action_size": 2,
         "env_overrides": dict(env_overrides),
+        "prior": prior,
+        "residual_scale": float(residual_scale),
     }
 
 
@@ -114,6 +130,14 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
         problems.append(f"action_size must be 2, got {meta.get('action_size')!r}")
     if not isinstance(meta.get("env_overrides"), dict):
         problems.append("env_overrides must be a JSON object")
+    meta.setdefault("prior", "none")  # written before priors existed
+    meta.setdefault("residual_scale", DEFAULT_RESIDUAL_SCALE)
+    try:
+        check_prior(meta["prior"], meta["residual_scale"])
+        if meta["prior"] != "none" and meta.get("mode") != "shared":
+            raise ValueError(f"prior {meta['prior']!r} needs mode 'shared'")
+    except ValueError as exc:
+        problems.append(str(exc))
     if problems:
         raise ValueError(f"{path}: " + "; ".join(problems))
     return meta
@@ -200,8 +224,15 @@ class LearnedPolicy:
         self.mode = mode
         self.meta = dict(meta) if meta is not None else {}
         self.agents = list(envs.AGENTS)
+        self.prior_name = str(self.meta.get("prior", "none"))
+        scale = self.meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
+        check_prior(self.prior_name, scale)
+        if self.prior_name != "none" and mode != "shared":
+            raise ValueError(f"prior {self.prior_name!r} needs mode 'shared', got {mode!r}")
+        self.prior = HeuristicPrior(scale) if self.prior_name == "heuristic" else None
         n = len(self.agents)
-        want_obs = (obs_table.SIZE,) if mode == "shared" else (n * obs_table.SIZE,)
+        size = policy_obs_size(self.prior_name)
+        want_obs = (size,) if mode == "shared" else (n * size,)
         want_act = (2,) if mode == "shared" else (2 * n,)
         obs_shape = tuple(model.observation_space.shape)
         act_shape = tuple(model.action_space.shape)
@@ -224,6 +255,8 @@ class LearnedPolicy:
                 f"the policy expects observations of shape ({obs_table.SIZE},), "
                 f"the env gives {tuple(space.shape)}"
             )
+        if self.prior is not None:
+            self.prior.reset(env, seed=seed)
 
     def _predict(self, batch: np.ndarray) -> np.ndarray:
         actions, _ = self.model.predict(batch, deterministic=True)
@@ -235,6 +268,11 @@ class LearnedPolicy:
             names: Sequence[str] = list(observations)
             if not names:
                 return {}
+            if self.prior is not None:  # a residual on the heuristic (agents.residual)
+                inputs = self.prior.observe(observations)
+                batch = np.stack([inputs[a] for a in names])
+                actions = self._predict(batch)
+                return self.prior.commands({a: actions[i] for i, a in enumerate(names)})
             batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in names])
             actions = self._predict(batch)
             return {a: actions[i] for i, a in enumerate(names)}

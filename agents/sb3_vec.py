@@ -50,6 +50,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 import envs
+from agents.residual import DEFAULT_RESIDUAL_SCALE
 from agents.vec_worker import _COMMANDS, EnvFactory, _CopyRunner, _worker
 
 # How long close() waits for a worker to exit before terminating it.
@@ -153,6 +154,9 @@ class MultiRobotVecEnv(VecEnv):
         start_method: ``multiprocessing`` start method; default ``forkserver`` where it
             exists, else ``spawn``.
         render_mode: Passed to every copy.
+        prior: ``"none"`` or ``"heuristic"`` (each copy wrapped in
+            ``agents.residual.PriorParallelEnv``: residual actions on the heuristic).
+        residual_scale: The residual's scale under a prior.
         **overrides: ``envs.EnvConfig`` fields, e.g. ``max_cycles=100``.
 
     Raises:
@@ -169,6 +173,8 @@ class MultiRobotVecEnv(VecEnv):
         subprocess: bool | None = None,
         start_method: str | None = None,
         render_mode: str | None = None,
+        prior: str = "none",
+        residual_scale: float = DEFAULT_RESIDUAL_SCALE,
         **overrides: Any,
     ) -> None:
         if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
@@ -177,7 +183,10 @@ class MultiRobotVecEnv(VecEnv):
             isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0
         ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
-        self.factory = EnvFactory.create(scenario, render_mode=render_mode, **overrides)
+        self.factory = EnvFactory.create(
+            scenario, render_mode=render_mode, prior=prior, residual_scale=residual_scale,
+            **overrides
+        )
         self.n_copies = n_envs
         self.subprocess = n_envs > 1 if subprocess is None else bool(subprocess)
         self.agents = list(envs.AGENTS)

@@ -87,6 +87,7 @@ import numpy as np
 import envs
 from agents import learned
 from agents.central import CentralTrackingEnv
+from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior
 from envs.config import REWARD_MODES
 
 MODES = learned.MODES
@@ -94,6 +95,10 @@ EVAL_SEED_BASE = 900_000
 MAX_N_STEPS = 256  # longest rollout per env
 N_STEPS_MULTIPLE = 8  # n_steps is a multiple of this, so the rollout splits into minibatches
 N_MINIBATCHES = 4
+PRIOR_LOG_STD_INIT = -1.0
+"""Initial log standard deviation of the policy under ``--prior heuristic`` (std 0.37 of a
+residual that is then scaled by ``residual_scale``)."""
+
 PPO_HYPERPARAMETERS: dict[str, Any] = {
     "learning_rate": 3e-4,
     "n_epochs": 10,
@@ -283,17 +288,23 @@ def make_training_env(
     seed: int,
     overrides: Mapping[str, Any],
     subprocess: bool | None = None,
+    prior: str = "none",
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE,
 ) -> Any:
-    """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics)."""
+    """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics);
+    ``prior`` (shared mode only) makes actions residuals on the heuristic."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from agents.sb3_vec import MultiRobotVecEnv
 
     if mode == "shared":
         venv = MultiRobotVecEnv(
-            scenario, n_envs=n_envs, seed=seed, subprocess=subprocess, **overrides
+            scenario, n_envs=n_envs, seed=seed, subprocess=subprocess, prior=prior,
+            residual_scale=residual_scale, **overrides
         )
     else:
+        if prior != "none":
+            raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
         factories = [partial(CentralTrackingEnv, scenario, **overrides) for _ in range(n_envs)]
         use_subprocess = n_envs > 1 if subprocess is None else subprocess
         if use_subprocess:
@@ -457,6 +468,8 @@ def train(
     init: str = "random",
     bc_episodes: int = 12,
     learning_rate: float | None = None,
+    prior: str = "none",
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE,
 ) -> TrainResult:
     """Train PPO as the module docstring describes; the arguments mirror the CLI flags.
 
@@ -471,6 +484,11 @@ def train(
         bc_episodes: Demonstration episodes for ``init="heuristic"``.
         learning_rate: PPO's learning rate instead of ``PPO_HYPERPARAMETERS``'s (a cloned
             actor wants a smaller one while the critic catches up).
+        prior: ``none`` or ``heuristic``: learn a residual on the heuristic's action
+            (shared mode only; ``agents.residual``). The policy's initial log standard
+            deviation is then :data:`PRIOR_LOG_STD_INIT`, so that early exploration stays
+            near the heuristic.
+        residual_scale: Largest change the residual makes to the heuristic's command.
 
     Raises:
         ValueError: For bad arguments (see :func:`check_arguments`).
@@ -493,8 +511,10 @@ def train(
         "init": init,
         "bc_episodes": bc_episodes,
         "learning_rate": learning_rate,
+        "prior": prior,
+        "residual_scale": residual_scale,
     }
-    extra = ("init", "bc_episodes", "learning_rate")
+    extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale")
     checked = {k: v for k, v in args.items() if k not in extra}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
     if init not in ("random", "heuristic"):
@@ -506,7 +526,13 @@ def train(
     if learning_rate is not None and not (isinstance(learning_rate, float) and
                                           0 < learning_rate < 1):
         raise ValueError(f"learning_rate must be a number in (0, 1), got {learning_rate!r}")
+    check_prior(prior, residual_scale)
+    if prior != "none" and (mode != "shared" or init != "random"):
+        raise ValueError(f"prior {prior!r} needs mode 'shared' and init 'random'")
     hyper = dict(PPO_HYPERPARAMETERS)
+    if prior != "none":
+        hyper["policy_kwargs"] = {**hyper.get("policy_kwargs", {}),
+                                  "log_std_init": PRIOR_LOG_STD_INIT}
     if learning_rate is not None:
         hyper["learning_rate"] = learning_rate
     if n_steps is not None and not (
@@ -523,9 +549,10 @@ def train(
     checkpoint_dir = out / "checkpoints"
     checkpoint_dir.mkdir(parents=True, exist_ok=True)
     num_envs = n_envs * streams_per_copy(mode)
-    meta = learned.policy_meta(mode, scenario, overrides)
+    meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale)
 
-    venv = make_training_env(mode, scenario, n_envs, seed, overrides, subprocess)
+    venv = make_training_env(mode, scenario, n_envs, seed, overrides, subprocess,
+                             prior=prior, residual_scale=residual_scale)
     try:
         if resume is not None:
             model = learned.load_ppo(resume, env=venv)
@@ -720,6 +747,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--learning-rate", type=float, default=None,
         help=f"PPO learning rate in (0, 1) (default {PPO_HYPERPARAMETERS['learning_rate']})",
     )
+    parser.add_argument(
+        "--prior", default="none", choices=PRIORS,
+        help="heuristic: learn a residual on the heuristic's action (shared mode only; "
+        "see agents.residual) (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--residual-scale", type=float, default=DEFAULT_RESIDUAL_SCALE,
+        help="largest change the residual makes to the heuristic's command, in (0, 2] "
+        "(default: %(default)s)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -730,7 +767,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
-        extra = ("init", "bc_episodes", "learning_rate")
+        extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale")
+        check_prior(ns.prior, ns.residual_scale)
+        if ns.prior != "none" and (ns.mode != "shared" or ns.init != "random"):
+            raise ValueError(f"--prior {ns.prior} needs --mode shared and --init random")
         check_arguments(**{k: v for k, v in kwargs.items() if k not in extra})
         if ns.learning_rate is not None and not 0 < ns.learning_rate < 1:
             raise ValueError(f"--learning-rate must be in (0, 1), got {ns.learning_rate}")

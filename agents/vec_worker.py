@@ -16,6 +16,7 @@ import numpy as np
 
 import envs
 from agents.central import robot_info_summary
+from agents.residual import DEFAULT_RESIDUAL_SCALE, PriorParallelEnv, check_prior
 
 
 @dataclass(frozen=True)
@@ -26,25 +27,40 @@ class EnvFactory:
         scenario: A preset of ``envs.SCENARIOS``.
         overrides: ``envs.EnvConfig`` overrides as ``(name, value)`` pairs (plain values).
         render_mode: Passed to the env.
+        prior: ``"none"``, or ``"heuristic"`` to wrap the env in
+            ``agents.residual.PriorParallelEnv`` (actions are residuals on the heuristic).
+        residual_scale: The residual's scale under a prior.
     """
 
     scenario: str = "hard"
     overrides: tuple[tuple[str, Any], ...] = ()
     render_mode: str | None = None
+    prior: str = "none"
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE
 
     @classmethod
     def create(
-        cls, scenario: str = "hard", render_mode: str | None = None, **overrides: Any
+        cls,
+        scenario: str = "hard",
+        render_mode: str | None = None,
+        prior: str = "none",
+        residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+        **overrides: Any,
     ) -> EnvFactory:
         """A factory from keyword overrides, validated now (a bad value raises here, not in
         a worker)."""
         envs.make_config(scenario, **overrides)
-        return cls(scenario, tuple(sorted(overrides.items())), render_mode)
+        check_prior(prior, residual_scale)
+        return cls(scenario, tuple(sorted(overrides.items())), render_mode, prior,
+                   float(residual_scale))
 
-    def __call__(self) -> envs.MultiRobotTrackingEnv:
-        return envs.parallel_env(
+    def __call__(self) -> Any:
+        env = envs.parallel_env(
             self.scenario, render_mode=self.render_mode, **dict(self.overrides)
         )
+        if self.prior == "heuristic":
+            return PriorParallelEnv(env, self.residual_scale)
+        return env
 
 
 class _CopyRunner:

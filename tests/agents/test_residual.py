@@ -1,0 +1,142 @@
+"""Residual policies on the heuristic (``agents.residual``, ``--prior heuristic``)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import envs
+from agents import learned, train
+from agents.policies import HeuristicPolicy
+from agents.residual import (
+    HeuristicPrior,
+    PriorParallelEnv,
+    check_prior,
+    combine,
+    policy_obs_size,
+)
+from agents.sb3_vec import MultiRobotVecEnv
+from envs import observations as obs_table
+
+
+def test_combine_matches_hand_computed_commands():
+    got = combine(np.array([0.8, -0.2]), np.array([1.0, 0.5]), 0.5)
+    np.testing.assert_allclose(got, [1.0, 0.05], atol=1e-7)  # 1.3 clipped to 1
+    assert got.dtype == np.float32
+    # A residual outside [-1, 1] counts as +-1 before scaling.
+    np.testing.assert_allclose(combine(np.zeros(2), np.array([3.0, -7.0]), 0.25), [0.25, -0.25])
+
+
+@pytest.mark.parametrize(
+    ("prior", "scale", "message"),
+    [("learned", 0.5, "prior must be one of"), ("heuristic", 0.0, "residual_scale"),
+     ("heuristic", float("nan"), "residual_scale"), ("heuristic", True, "residual_scale")],
+)
+def test_bad_prior_or_scale_is_named(prior, scale, message):
+    with pytest.raises(ValueError, match=message):
+        check_prior(prior, scale)
+
+
+def test_zero_residual_is_the_heuristic_exactly():
+    steps = 25
+    plain = envs.parallel_env("hard", max_cycles=steps)
+    wrapped = PriorParallelEnv(envs.parallel_env("hard", max_cycles=steps))
+    heuristic = HeuristicPolicy()
+    try:
+        obs_a, _ = plain.reset(seed=3)
+        heuristic.reset(plain, seed=3)
+        obs_b, _ = wrapped.reset(seed=3)
+        assert wrapped.observation_space("robot_0").shape == (policy_obs_size("heuristic"),)
+        for _ in range(steps):
+            actions = heuristic.act(obs_a)
+            for a in plain.agents:
+                assert wrapped.observation_space(a).contains(obs_b[a])
+                np.testing.assert_array_equal(obs_b[a][: obs_table.SIZE], obs_a[a])
+                np.testing.assert_array_equal(obs_b[a][obs_table.SIZE :], actions[a])
+            obs_a, rew_a, *_ = plain.step(actions)
+            obs_b, rew_b, *_ = wrapped.step({a: np.zeros(2, np.float32) for a in wrapped.agents})
+            assert rew_a == rew_b
+        assert not wrapped.agents
+    finally:
+        plain.close()
+        wrapped.close()
+
+
+def test_residual_moves_the_command_by_its_scale():
+    env = envs.parallel_env("clear", max_cycles=3)
+    prior = HeuristicPrior(residual_scale=0.25)
+    try:
+        obs, _ = env.reset(seed=0)
+        prior.reset(env, seed=0)
+        inputs = prior.observe(obs)
+        base = {a: inputs[a][obs_table.SIZE :] for a in obs}
+        commands = prior.commands({a: np.array([-1.0, 1.0]) for a in obs})
+        for a in obs:
+            np.testing.assert_allclose(commands[a], np.clip(base[a] + [-0.25, 0.25], -1, 1))
+        with pytest.raises(ValueError, match="missing for agents"):
+            prior.commands({"robot_0": np.zeros(2)})
+    finally:
+        env.close()
+
+
+def test_vec_env_with_prior_has_the_wider_observation():
+    venv = MultiRobotVecEnv("clear", n_envs=1, seed=0, prior="heuristic", max_cycles=4)
+    try:
+        assert venv.observation_space.shape == (obs_table.SIZE + 2,)
+        obs = venv.reset()
+        assert obs.shape == (3, obs_table.SIZE + 2)
+        obs, rewards, dones, infos = venv.step(np.zeros((3, 2), np.float32))
+        assert obs.shape == (3, obs_table.SIZE + 2) and rewards.shape == (3,)
+    finally:
+        venv.close()
+    with pytest.raises(ValueError, match="prior must be one of"):
+        MultiRobotVecEnv("clear", n_envs=1, prior="bogus")
+
+
+def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
+    run = train.train(96, scenario="clear", seed=0, out=tmp_path, n_envs=1, max_cycles=8,
+                      eval_every=0, eval_episodes=1, checkpoint_every=0, progress_bar=False,
+                      n_steps=32, prior="heuristic", residual_scale=0.5)
+    meta = json.loads((tmp_path / learned.META_NAME).read_text())
+    assert meta["prior"] == "heuristic" and meta["residual_scale"] == 0.5
+    policy = learned.load_learned_policy(run.model_path)
+    assert policy.prior is not None
+    assert policy.model.observation_space.shape == (obs_table.SIZE + 2,)
+    # The policy's commands are the heuristic's plus the scaled network output.
+    env = envs.parallel_env("clear", max_cycles=8)
+    reference = HeuristicPrior(0.5)
+    try:
+        obs, _ = env.reset(seed=1)
+        policy.reset(env, seed=1)
+        reference.reset(env, seed=1)
+        while env.agents:
+            actions = policy.act(obs)
+            inputs = reference.observe(obs)
+            for a in env.agents:
+                net, _ = policy.model.predict(inputs[a], deterministic=True)
+                np.testing.assert_allclose(
+                    actions[a], combine(inputs[a][obs_table.SIZE :], net, 0.5), atol=1e-6
+                )
+            obs, *_ = env.step(actions)
+    finally:
+        env.close()
+
+
+def test_prior_needs_shared_mode(tmp_path):
+    with pytest.raises(ValueError, match="needs mode 'shared'"):
+        train.train(96, scenario="clear", out=tmp_path, mode="central", n_envs=1,
+                    progress_bar=False, prior="heuristic")
+    with pytest.raises(ValueError, match="needs mode 'shared'"):
+        learned.policy_meta("central", "clear", {}, prior="heuristic")
+
+
+def test_metadata_without_a_prior_reads_as_none(tmp_path):
+    meta = learned.policy_meta("shared", "clear", {})
+    del meta["prior"], meta["residual_scale"]  # as written before priors existed
+    learned.write_policy_meta(tmp_path, meta)
+    read = learned.read_policy_meta(tmp_path / "model.zip")
+    assert read["prior"] == "none"
+    meta["prior"] = "oracle"
+    learned.write_policy_meta(tmp_path, meta)
+    with pytest.raises(ValueError, match="prior must be one of"):
+        learned.read_policy_meta(tmp_path / "model.zip")
