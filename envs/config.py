@@ -119,6 +119,9 @@ class EnvConfig:
 
     # Perception models (None: the shipped default models).
     model_dir: str | None = None
+    # BLAS threads of the process, set when the env is created (0: leave them as they are);
+    # see perception/threads.py.
+    blas_threads: int = 1
 
     # Fusion (Algorithm 1).
     fusion_mode: str = "adaptive"
@@ -172,6 +175,7 @@ class EnvConfig:
         if self.model_dir is not None and not isinstance(self.model_dir, str):
             raise ValueError(f"model_dir must be None (the shipped models) or a directory path "
                              f"string, got {self.model_dir!r}")
+        _check_range("blas_threads", self.blas_threads, 0, 256, integer=True)
         _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)

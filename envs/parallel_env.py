@@ -22,6 +22,7 @@ from envs.world import NUM_ROBOTS, CameraFrame, World
 from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion, boxes_to_ground
 from perception.models import load_models
 from perception.pipeline import FrameMeasurement, RobotPerception
+from perception.threads import set_blas_threads
 
 # A team decision within this distance of the true target is "on the target".
 ON_TARGET_RADIUS_M = 0.5
@@ -82,6 +83,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._observation_space = {
             a: gymnasium.spaces.Box(obs_table.LOW, obs_table.HIGH, dtype=np.float32)
             for a in self.possible_agents}
+        set_blas_threads(self.config.blas_threads)
         models = load_models(self.config.model_dir)  # before the world: no leak on error
         self._world = World(self.config)
         self._perception = [RobotPerception(models) for _ in range(NUM_ROBOTS)]

@@ -91,10 +91,13 @@ class LinearScoreModel:
                                  f"got {self.gamma!r}")
             marks.setflags(write=False)
             object.__setattr__(self, "landmarks", marks)
-            # Converted once: the product runs in float64 on every call.
-            object.__setattr__(self, "_landmarks_t",
-                               np.ascontiguousarray(marks.T, dtype=np.float64))
-            object.__setattr__(self, "_landmark_sq", (marks.astype(np.float64) ** 2).sum(axis=1))
+            # Converted once, in both precisions (see ``margin``).
+            marks_t = np.ascontiguousarray(marks.T, dtype=np.float64)
+            landmark_sq = (marks.astype(np.float64) ** 2).sum(axis=1)
+            object.__setattr__(self, "_landmarks_t", marks_t)
+            object.__setattr__(self, "_landmark_sq", landmark_sq)
+            object.__setattr__(self, "_landmarks_t32", marks_t.astype(np.float32))
+            object.__setattr__(self, "_landmark_sq32", landmark_sq.astype(np.float32))
             object.__setattr__(self, "gamma", float(self.gamma))
         weights = np.array(self.weights, dtype=np.float64)  # private copy
         if weights.ndim != 1 or weights.size == 0:
@@ -155,13 +158,23 @@ class LinearScoreModel:
     def margin(self, x: ArrayLike) -> NDArray[np.float64]:
         """SVM margins of ``X`` ``(N, D)``, shape ``(N,)``: ``X @ weights + bias``, or with
         landmarks ``K @ weights + bias`` where ``K[n, m] = exp(-gamma ||x_n - l_m||^2)``
-        (an RBF kernel map; still one matrix product for the whole batch)."""
+        (an RBF kernel map; still one matrix product for the whole batch).
+
+        The kernel map runs in float32 for float32 ``X`` (what ``perception.features``
+        returns; the landmarks are stored in float32), which halves the cost of the
+        product, and in float64 for any other dtype. The float32 squared distances carry an
+        absolute error of about ``1e-7 (||x||^2 + ||l||^2)``, far below what moves a score.
+        The margins are float64 either way."""
         xa = self._check_x(x)
         if self.landmarks is None:
             return xa @ self.weights + self.bias
-        x64 = xa.astype(np.float64, copy=False)
-        sq = (x64 * x64).sum(axis=1)[:, None] + self._landmark_sq[None, :]
-        sq -= 2.0 * (x64 @ self._landmarks_t)
+        if xa.dtype == np.float32:
+            marks_t, marks_sq = self._landmarks_t32, self._landmark_sq32
+        else:
+            xa = xa.astype(np.float64, copy=False)
+            marks_t, marks_sq = self._landmarks_t, self._landmark_sq
+        sq = (xa * xa).sum(axis=1)[:, None] + marks_sq[None, :]
+        sq -= 2.0 * (xa @ marks_t)
         np.maximum(sq, 0.0, out=sq)
         sq *= -self.gamma
         return np.exp(sq, out=sq) @ self.weights + self.bias

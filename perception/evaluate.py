@@ -216,7 +216,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     from perception.models import load_models
+    from perception.threads import set_blas_threads
 
+    set_blas_threads(1)  # as in the env: the timings are of the single-threaded products
     models = load_models(args.models)
     t0 = time.perf_counter()
     report = classifier_report(models, args.scenes, args.views, args.seed)

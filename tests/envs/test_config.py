@@ -30,6 +30,8 @@ def test_overrides_apply():
     (dict(fov_deg=0.0), "fov_deg"),
     (dict(fov_deg=float("nan")), "fov_deg"),
     (dict(sigma=-0.1), "sigma"),
+    (dict(blas_threads=-1), "blas_threads"),
+    (dict(blas_threads=1.5), "blas_threads"),
     (dict(num_boxes=-1), "num_boxes"),
     (dict(num_moving_lookalikes=2), "num_moving_lookalikes"),
     (dict(reward_mode="score"), "reward_mode"),

@@ -313,6 +313,11 @@ def test_kernel_model_scores_equal_the_per_row_reference(tmp_path) -> None:
         margin = float(np.dot(k, weights)) - 0.2
         expected.append(2.0 / (1.0 + np.exp(-(1.3 * margin + 0.1))) - 1.0)
     np.testing.assert_allclose(model.score(x), expected, atol=1e-12)
+    # float32 input (what the features are) takes the float32 kernel map: same scores to
+    # float32 precision, float64 out.
+    scores32 = model.score(x.astype(np.float32))
+    assert scores32.dtype == np.float64
+    np.testing.assert_allclose(scores32, expected, atol=1e-5)
     assert model.dim == 12
     path = tmp_path / "k.npz"
     model.save(path)
@@ -322,3 +327,32 @@ def test_kernel_model_scores_equal_the_per_row_reference(tmp_path) -> None:
         LinearScoreModel(weights[:3], 0.0, 1.0, 0.0, "custom", {}, landmarks, 0.8)
     with pytest.raises(ValueError, match="gamma must be"):
         LinearScoreModel(weights, 0.0, 1.0, 0.0, "custom", {}, landmarks, 0.0)
+
+
+def test_shipped_hog_model_float32_path_agrees_with_float64() -> None:
+    """On real HOG descriptors the float32 kernel map moves no score by more than 1e-5."""
+    from perception.features import hog_features
+    from perception.models import load_models
+
+    hog_model, _ = load_models()
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 255, (96, 128, 3), dtype=np.uint8)
+    image[30:60, 40:90] = (200, 30, 30)
+    boxes = np.array([[40, 30, 50, 30], [10, 10, 20, 15], [60, 40, 30, 40], [0, 0, 128, 96]])
+    features = hog_features(image, boxes)
+    assert features.dtype == np.float32
+    np.testing.assert_allclose(
+        hog_model.score(features), hog_model.score(features.astype(np.float64)), atol=1e-5
+    )
+
+
+def test_blas_threads_setting_is_validated_and_applied() -> None:
+    from threadpoolctl import threadpool_info
+
+    from perception.threads import set_blas_threads
+
+    with pytest.raises(ValueError, match="threads must be an integer >= 0, got -1"):
+        set_blas_threads(-1)
+    set_blas_threads(1)
+    blas = [p for p in threadpool_info() if p["user_api"] == "blas"]
+    assert blas and all(p["num_threads"] == 1 for p in blas)

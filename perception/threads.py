@@ -1,0 +1,25 @@
+"""Thread pools of the numerical libraries.
+
+Perception multiplies small matrices (a few candidate crops by a few hundred kernel
+landmarks) once per robot and frame. A multithreaded BLAS only adds synchronisation to
+products that small: measured on 2 cores with both busy, the HOG model's score of 5 crops
+took 2.5 ms with the BLAS's default threads and 0.3 ms with one thread. The env and the
+perception evaluator therefore set one BLAS thread per process (``EnvConfig.blas_threads``);
+the setting is process-wide, like ``OMP_NUM_THREADS=1``, which the Makefile exports too.
+"""
+
+from __future__ import annotations
+
+from threadpoolctl import threadpool_limits
+
+
+def set_blas_threads(threads: int) -> None:
+    """Use ``threads`` BLAS threads in this process from now on; 0 leaves them as they are.
+
+    Raises:
+        ValueError: ``threads`` is not an integer >= 0.
+    """
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ValueError(f"threads must be an integer >= 0, got {threads!r}")
+    if threads:
+        threadpool_limits(limits=threads, user_api="blas")
