@@ -128,6 +128,11 @@ class HeuristicPolicy:
     - **search** (no shared estimate, none remembered): drive slowly forward while turning;
       each robot turns its own way with its own phase so the three sweep different places,
       and steers back toward the arena centre near the walls.
+    - **approach** (no shared estimate, none remembered, but the robot's own best candidate
+      scores at least ``APPROACH_MIN_SCORE``): turn toward that candidate and drive up to
+      it until its box is ``APPROACH_BOX_HEIGHT`` of the image high. A closer view gives a
+      larger crop and stronger scores, so a lone sighting that is too weak for a team
+      decision (V < sigma) becomes one.
     - **follow** (shared estimate, or one remembered from the last ``memory_steps`` steps):
       keep a stand-off distance from the estimate, spread around it so the three views
       differ, stay clear of teammates, and keep the estimate within the camera's view.
@@ -164,6 +169,9 @@ class HeuristicPolicy:
     TANGENTIAL_SPEED_MPS = 0.3  # tangential speed when a teammate is at the same angle
     REPULSION_SPEED_MPS = 0.4  # speed away from a teammate at zero distance
     HEADING_GAIN = 0.6  # fraction of the heading error corrected per step
+    APPROACH_MIN_SCORE = 0.1  # own candidate's cand_score (fused score / 2) to approach it
+    APPROACH_BOX_HEIGHT = 0.3  # stop approaching when the box is this high (image fraction)
+    APPROACH_SPEED = 0.5  # normalised forward command while approaching
 
     def __init__(
         self,
@@ -211,6 +219,7 @@ class HeuristicPolicy:
         # fov_deg is vertical; the horizontal half angle follows from the aspect ratio.
         half_h = math.atan(math.tan(math.radians(fov_deg) / 2) * image_width / image_height)
         self.max_view_offset_rad = self.view_fraction * half_h
+        self.tan_half_h = math.tan(half_h)
         self._agents = list(agents)
         self._t = 0
         self._recovery: dict[str, list[np.ndarray]] = {a: [] for a in self._agents}
@@ -247,9 +256,18 @@ class HeuristicPolicy:
         if plan:
             return plan.pop(0).copy()  # the plan repeats one array object
         target = self._target_in_own_frame(agent, o)
-        if target is None:
-            return self._search(j, o)
-        return self._follow(o, *target)
+        if target is not None:
+            return self._follow(o, *target)
+        if o[INDEX["cand_visible"]] > 0.5 and o[INDEX["cand_score"]] >= self.APPROACH_MIN_SCORE:
+            return self._approach(o)
+        return self._search(j, o)
+
+    def _approach(self, o: np.ndarray) -> np.ndarray:
+        """Drive toward the own best candidate (bearing from its box centre, pinhole)."""
+        bearing = math.atan((1.0 - 2.0 * float(o[INDEX["cand_cx"]])) * self.tan_half_h)
+        near = o[INDEX["cand_h"]] >= self.APPROACH_BOX_HEIGHT
+        speed = 0.0 if near else self.APPROACH_SPEED * max(0.0, math.cos(bearing))
+        return _action(speed, self._turn_command(bearing))
 
     def _start_recovery(self, agent: str, backing: bool) -> None:
         """Plan a detour after a blocked move: back up, turn away, drive on a little.

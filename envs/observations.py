@@ -57,6 +57,12 @@ def _fields() -> tuple[Field, ...]:
         Field("box_cy", 0, 1, "own box centre y / image height"),
         Field("box_w", 0, 1, "own box width / image width"),
         Field("box_h", 0, 1, "own box height / image height"),
+        Field("cand_visible", 0, 1, "1 if this robot has a candidate box (decided or not)"),
+        Field("cand_score", -1, 1, "own best candidate's fused score (eq. 1, own lambda) / 2"),
+        Field("cand_cx", 0, 1, "own best candidate's box centre x / image width"),
+        Field("cand_cy", 0, 1, "own best candidate's box centre y / image height"),
+        Field("cand_w", 0, 1, "own best candidate's box width / image width"),
+        Field("cand_h", 0, 1, "own best candidate's box height / image height"),
     ]
     return tuple(rows)
 

@@ -327,6 +327,19 @@ class MultiRobotTrackingEnv(ParallelEnv):
             v[ix["box_cy"]] = (by + bh / 2) / cfg.image_height
             v[ix["box_w"]] = bw / cfg.image_width
             v[ix["box_h"]] = bh / cfg.image_height
+        # The robot's own best candidate, whether or not the team has decided: what it
+        # would vote for alone (lets a searching robot approach a promising object).
+        m = self._measurements[j]
+        if len(m.boxes):
+            fused = m.scores @ out.feature_weights[j]
+            best = int(np.argmax(fused))
+            bx, by, bw, bh = m.boxes[best]
+            v[ix["cand_visible"]] = 1.0
+            v[ix["cand_score"]] = fused[best] / 2.0
+            v[ix["cand_cx"]] = (bx + bw / 2) / cfg.image_width
+            v[ix["cand_cy"]] = (by + bh / 2) / cfg.image_height
+            v[ix["cand_w"]] = bw / cfg.image_width
+            v[ix["cand_h"]] = bh / cfg.image_height
 
     def decided_box(self, j: int) -> tuple[float, float, float, float] | None:
         """Robot ``j``'s box on the team's decided region (its tracked box while tracking)."""

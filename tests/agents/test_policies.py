@@ -211,6 +211,24 @@ def test_heuristic_searches_differently_per_robot_without_estimate():
     assert len({round(float(t), 4) for t in turns}) == 3  # different phases
 
 
+def test_heuristic_approaches_its_own_promising_candidate_without_estimate():
+    policy = _heuristic()
+    # Candidate right of the image centre (cx 0.75): pinhole bearing atan(-0.5 tan(half_h)).
+    right = _obs(cand_visible=1.0, cand_score=0.3, cand_cx=0.75, cand_h=0.1)
+    action = policy.act({"robot_0": right})["robot_0"]
+    half_h = math.atan(math.tan(math.radians(30.0)) * 128 / 96)
+    bearing = math.atan(-0.5 * math.tan(half_h))
+    expected_turn = np.clip(0.6 * bearing / (1.5 * 0.1), -1, 1)
+    np.testing.assert_allclose(action, [0.5 * math.cos(bearing), expected_turn], rtol=1e-6)
+    # Close enough (box 30% of the image high): stop and only keep it centred.
+    near = _obs(cand_visible=1.0, cand_score=0.3, cand_cx=0.5, cand_h=0.35)
+    np.testing.assert_allclose(policy.act({"robot_0": near})["robot_0"], [0.0, 0.0], atol=1e-7)
+    # A weak or negative candidate is not approached: the robot searches.
+    weak = _obs(cand_visible=1.0, cand_score=0.05, cand_cx=0.75, cand_h=0.1)
+    search = _heuristic().act({"robot_0": _obs()})["robot_0"]
+    np.testing.assert_allclose(_heuristic().act({"robot_0": weak})["robot_0"], search)
+
+
 def test_heuristic_backs_up_after_a_collision_then_turns():
     policy = _heuristic()
     first = policy.act({"robot_0": _obs(collided=1.0)})["robot_0"]
