@@ -27,7 +27,8 @@ def test_candidate_fields_are_the_best_fused_candidate():
                 k = int(np.argmax(fused))
                 x, y, w, h = m.boxes[k]
                 assert o[INDEX["cand_visible"]] == 1
-                np.testing.assert_allclose(o[INDEX["cand_score"]], np.clip(fused[k] / 2, -1, 1), atol=1e-6)
+                np.testing.assert_allclose(
+                    o[INDEX["cand_score"]], np.clip(fused[k] / 2, -1, 1), atol=1e-6)
                 np.testing.assert_allclose(
                     [o[INDEX[f]] for f in ("cand_cx", "cand_cy", "cand_w", "cand_h")],
                     [(x + w / 2) / 128, (y + h / 2) / 96, w / 128, h / 96], atol=1e-6)
