@@ -12,9 +12,11 @@ the same team reward, and all of them end together.
 
 Copies run in worker processes (``multiprocessing`` with the ``forkserver`` start method,
 ``spawn`` where there is none: both are safe with PyBullet and torch in the parent) when
-``n_envs > 1``, or in this process when ``n_envs == 1`` or ``subprocess=False``. Both run the
-same code (:class:`_CopyRunner`), so they give identical results. Each worker builds its own
-env from a picklable :class:`EnvFactory`. With ``forkserver`` or ``spawn`` the script that
+``n_envs > 1``, or in this process when ``n_envs == 1`` or ``subprocess=False``. By default
+each worker runs one copy; ``n_workers`` fewer than ``n_envs`` gives each worker a contiguous
+block of copies that it steps one after the other. All paths run the same code
+(``agents.vec_worker``), so they give identical results. Each worker builds its copies
+from a picklable :class:`EnvFactory`. With ``forkserver`` or ``spawn`` the script that
 creates the VecEnv needs an ``if __name__ == "__main__":`` guard.
 
 Seeds: copy ``k`` is reset with ``seed + k`` at the first reset (and after :meth:`seed`);
@@ -51,17 +53,18 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 
 import envs
 from agents.residual import DEFAULT_RESIDUAL_SCALE
-from agents.vec_worker import _COMMANDS, EnvFactory, _CopyRunner, _worker
+from agents.vec_worker import _COMMANDS, EnvFactory, _GroupRunner, _worker
 
 # How long close() waits for a worker to exit before terminating it.
 CLOSE_TIMEOUT_S = 10.0
 
 
-class _LocalCopy:
-    """In-process copy with the same call interface as a worker."""
+class _LocalGroup:
+    """In-process copies with the same call interface as a worker."""
 
-    def __init__(self, factory: EnvFactory) -> None:
-        self.runner = _CopyRunner(factory)
+    def __init__(self, factory: EnvFactory, count: int) -> None:
+        self.runner = _GroupRunner(factory, count)
+        self.count = count
         self._pending: tuple[str, tuple] | None = None
 
     def send(self, command: str, *args: Any) -> None:
@@ -81,17 +84,18 @@ class _LocalCopy:
         self.runner.close()
 
 
-class _RemoteCopy:
-    """A copy in a worker process, driven through a pipe."""
+class _RemoteGroup:
+    """The copies of one worker process, driven through a pipe."""
 
-    def __init__(self, ctx: Any, factory: EnvFactory, index: int) -> None:
+    def __init__(self, ctx: Any, factory: EnvFactory, index: int, count: int) -> None:
         self.index = index
+        self.count = count
         self.conn, worker_conn = ctx.Pipe()
         self.process = ctx.Process(
             target=_worker,
-            args=(worker_conn, self.conn, factory),
+            args=(worker_conn, self.conn, factory, count),
             daemon=True,
-            name=f"MultiRobotVecEnv-copy{index}",
+            name=f"MultiRobotVecEnv-worker{index}",
         )
         self.process.start()
         worker_conn.close()
@@ -109,7 +113,7 @@ class _RemoteCopy:
         except (EOFError, ConnectionError):
             self.process.join(timeout=1.0)
             raise RuntimeError(
-                f"env copy {self.index} (worker pid {self.process.pid}) exited unexpectedly "
+                f"VecEnv worker {self.index} (pid {self.process.pid}) exited unexpectedly "
                 f"(exit code {self.process.exitcode})"
             ) from None
         finally:
@@ -118,7 +122,7 @@ class _RemoteCopy:
             text = getattr(result, "worker_traceback", None)
             if text and hasattr(result, "add_note"):
                 result.add_note(
-                    f"raised in env copy {self.index} (worker pid {self.process.pid}):\n{text}"
+                    f"raised in VecEnv worker {self.index} (pid {self.process.pid}):\n{text}"
                 )
             raise result
         return result
@@ -151,6 +155,10 @@ class MultiRobotVecEnv(VecEnv):
         seed: Copy ``k``'s first reset uses ``seed + k``; None leaves the copies unseeded
             (fresh OS entropy).
         subprocess: Run copies in worker processes; default: ``n_envs > 1``.
+        n_workers: Worker processes (with ``subprocess``), each running a contiguous block
+            of copies one after the other; default one per copy. Several copies per worker
+            (e.g. ``n_envs=4, n_workers=2`` on 2 cores) make the workers' step times more
+            even, so the lock-step VecEnv waits less for the slowest one.
         start_method: ``multiprocessing`` start method; default ``forkserver`` where it
             exists, else ``spawn``.
         render_mode: Passed to every copy.
@@ -172,6 +180,7 @@ class MultiRobotVecEnv(VecEnv):
         *,
         subprocess: bool | None = None,
         start_method: str | None = None,
+        n_workers: int | None = None,
         render_mode: str | None = None,
         prior: str = "none",
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
@@ -189,9 +198,22 @@ class MultiRobotVecEnv(VecEnv):
         )
         self.n_copies = n_envs
         self.subprocess = n_envs > 1 if subprocess is None else bool(subprocess)
+        if n_workers is None:
+            n_workers = n_envs if self.subprocess else 1
+        if not (isinstance(n_workers, int) and not isinstance(n_workers, bool)
+                and 1 <= n_workers <= n_envs):
+            raise ValueError(f"n_workers must be an integer in [1, n_envs = {n_envs}], "
+                             f"got {n_workers!r}")
+        if not self.subprocess and n_workers != 1:
+            raise ValueError(f"n_workers must be 1 without subprocesses, got {n_workers!r}")
+        self.n_workers = n_workers
+        # worker g runs copies [starts[g], starts[g] + counts[g]) (contiguous blocks)
+        counts = [n_envs // n_workers + (1 if g < n_envs % n_workers else 0)
+                  for g in range(n_workers)]
+        self._slots = [(g, s) for g, c in enumerate(counts) for s in range(c)]
         self.agents = list(envs.AGENTS)
         self.num_robots = len(self.agents)
-        self._copies: list[_LocalCopy | _RemoteCopy] = []
+        self._groups: list[_LocalGroup | _RemoteGroup] = []
         self.closed = False
         self.waiting = False
         if self.subprocess:
@@ -202,17 +224,17 @@ class MultiRobotVecEnv(VecEnv):
                 raise ValueError(f"start_method must be one of {methods}, got {start_method!r}")
             self.start_method: str | None = start_method
             ctx = mp.get_context(start_method)
-            self._copies = [_RemoteCopy(ctx, self.factory, k) for k in range(n_envs)]
+            self._groups = [_RemoteGroup(ctx, self.factory, g, c) for g, c in enumerate(counts)]
             try:
-                for copy in self._copies:  # wait for every worker's "ready"
-                    copy.recv()
+                for group in self._groups:  # wait for every worker's "ready"
+                    group.recv()
             except BaseException:
                 self.close()
                 raise
         else:
             self.start_method = None
-            self._copies = [_LocalCopy(self.factory) for _ in range(n_envs)]
-        observation_space, action_space = self._copies[0].call("spaces")
+            self._groups = [_LocalGroup(self.factory, n_envs)]
+        observation_space, action_space = self._groups[0].call("call", 0, "spaces")
         super().__init__(self.num_robots * n_envs, observation_space, action_space)
         self._actions: np.ndarray | None = None
         self.reset_infos = [{} for _ in range(self.num_envs)]
@@ -241,9 +263,10 @@ class MultiRobotVecEnv(VecEnv):
         index (the streams of a copy share its result)."""
         streams = self._indices(indices)
         copies = list(dict.fromkeys(i // self.num_robots for i in streams))
-        for k in copies:
-            self._copies[k].send(command, *args)
-        results = {k: self._copies[k].recv() for k in copies}
+        results = {}
+        for k in copies:  # one round trip per copy: attribute calls are rare
+            g, slot = self._slots[k]
+            results[k] = self._groups[g].call("call", slot, command, *args)
         return [results[i // self.num_robots] for i in streams]
 
     # -------------------------------------------------------------------- VecEnv API
@@ -260,10 +283,13 @@ class MultiRobotVecEnv(VecEnv):
     def reset(self) -> VecEnvObs:
         if self.waiting:
             raise RuntimeError("reset() called while a step is pending; call step_wait() first")
-        for k, copy in enumerate(self._copies):
+        requests: list[list[tuple[int | None, dict | None]]] = [[] for _ in self._groups]
+        for k, (g, _) in enumerate(self._slots):
             first = k * self.num_robots
-            copy.send("reset", self._seeds[first], dict(self._options[first]) or None)
-        results = [copy.recv() for copy in self._copies]
+            requests[g].append((self._seeds[first], dict(self._options[first]) or None))
+        for group, request in zip(self._groups, requests, strict=True):
+            group.send("reset", request)
+        results = [r for group in self._groups for r in group.recv()]
         self._reset_seeds()
         self._reset_options()
         obs = np.concatenate([o for o, _ in results])
@@ -280,15 +306,17 @@ class MultiRobotVecEnv(VecEnv):
                 f"actions must have shape {shape} (one action per robot stream), got {arr.shape}"
             )
         per_copy = arr.reshape(self.n_copies, self.num_robots, *self.action_space.shape)
-        for copy, acts in zip(self._copies, per_copy, strict=True):
-            copy.send("step", acts)
+        first = 0
+        for group in self._groups:
+            group.send("step", per_copy[first : first + group.count])
+            first += group.count
         self.waiting = True
 
     def step_wait(self) -> VecEnvStepReturn:
         if not self.waiting:
             raise RuntimeError("step_wait() called without step_async()")
         try:
-            results = [copy.recv() for copy in self._copies]
+            results = [r for group in self._groups for r in group.recv()]
         finally:
             self.waiting = False
         obs = np.concatenate([r[0] for r in results])
@@ -305,8 +333,8 @@ class MultiRobotVecEnv(VecEnv):
         if self.closed:
             return
         self.closed = True
-        for copy in self._copies:
-            copy.close()
+        for group in self._groups:
+            group.close()
         self.waiting = False
 
     def has_attr(self, attr_name: str) -> bool:
@@ -335,9 +363,9 @@ class MultiRobotVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         """One rendered mosaic per copy (not per stream)."""
-        for copy in self._copies:
-            copy.send("render")
-        return [copy.recv() for copy in self._copies]
+        for group in self._groups:
+            group.send("render")
+        return [image for group in self._groups for image in group.recv()]
 
     def __del__(self) -> None:  # best effort: workers are daemons anyway
         try:

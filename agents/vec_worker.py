@@ -135,17 +135,48 @@ class _CopyRunner:
         self.env.close()
 
 
-_COMMANDS = (
-    "reset",
-    "step",
-    "has_attr",
-    "get_attr",
-    "set_attr",
-    "env_method",
-    "is_wrapped",
-    "spaces",
-    "render",
-)
+class _GroupRunner:
+    """The env copies of one worker, stepped one after the other (``count >= 1``).
+
+    With several copies per worker, a worker's step time is a sum over its copies, which
+    varies less from step to step than one copy's: the lock-step VecEnv then waits less for
+    its slowest worker.
+    """
+
+    def __init__(self, factory: EnvFactory, count: int) -> None:
+        self.copies: list[_CopyRunner] = []
+        try:
+            for _ in range(count):
+                self.copies.append(_CopyRunner(factory))
+        except BaseException:
+            self.close()
+            raise
+
+    def reset(self, requests: list[tuple[int | None, dict | None]]) -> list[Any]:
+        """``requests[s]`` = ``(seed, options)`` of copy ``s``; one reset result per copy."""
+        return [c.reset(seed, options)
+                for c, (seed, options) in zip(self.copies, requests, strict=True)]
+
+    def step(self, actions: np.ndarray) -> list[Any]:
+        """``actions`` ``(count, num_robots, 2)``; one step result per copy."""
+        return [c.step(a) for c, a in zip(self.copies, actions, strict=True)]
+
+    def call(self, slot: int, command: str, *args: Any) -> Any:
+        """``command`` (one of :data:`_COPY_COMMANDS`) on copy ``slot`` of the worker."""
+        if command not in _COPY_COMMANDS:
+            raise ValueError(f"unknown copy command {command!r}")
+        return getattr(self.copies[slot], command)(*args)
+
+    def render(self) -> list[np.ndarray | None]:
+        return [c.render() for c in self.copies]
+
+    def close(self) -> None:
+        for c in self.copies:
+            c.close()
+
+
+_COPY_COMMANDS = ("has_attr", "get_attr", "set_attr", "env_method", "is_wrapped", "spaces")
+_COMMANDS = ("reset", "step", "call", "render")
 
 
 def _picklable_error(exc: BaseException) -> BaseException:
@@ -159,11 +190,12 @@ def _picklable_error(exc: BaseException) -> BaseException:
     return exc
 
 
-def _worker(conn: Any, parent_conn: Any, factory: EnvFactory) -> None:
-    """Worker loop: build the copy, then answer ``(command, args)`` with ``(ok, result)``."""
+def _worker(conn: Any, parent_conn: Any, factory: EnvFactory, count: int = 1) -> None:
+    """Worker loop: build ``count`` copies, then answer ``(command, args)`` with
+    ``(ok, result)``."""
     parent_conn.close()
     try:
-        runner = _CopyRunner(factory)
+        runner = _GroupRunner(factory, count)
     except BaseException as exc:  # report construction failures instead of dying silently
         conn.send((False, _picklable_error(exc)))
         conn.close()

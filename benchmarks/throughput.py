@@ -10,9 +10,12 @@ what count on a noisy shared machine):
 - ``floor_steps_per_s``: move the world and render the three cameras, nothing else;
 - ``env_steps_per_s``: the full env step (perception, fusion, observations, ground truth);
 - ``ratio`` = env / floor, and a per-stage breakdown of the step in ms;
-- ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with 2
-  env copies in 2 subprocesses, ``vec_speedup_2proc`` against 1 copy in-process (medians of
-  3 alternating runs each);
+- ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with
+  ``--vec-copies`` env copies (default 4) on 2 worker processes, ``vec_speedup_2proc``
+  against the same copies in one process (medians of 3 alternating runs each); also
+  ``vec_speedup_2proc_1copy``: 2 copies, one per worker, against 1 copy in-process (the
+  lock-step VecEnv waits for the slower worker each step, and one copy's step time varies
+  more than the sum over two);
 - ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv, and its ratio to
   ``vec_agent_steps_per_s``.
 
@@ -81,10 +84,12 @@ def env_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, dict[str
     return steps / total, ms
 
 
-def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int) -> float:
+def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int, n_workers: int = 0) -> float:
+    """Robot steps/s of ``n_envs`` copies on ``n_workers`` processes (0: in this process)."""
     from agents.sb3_vec import MultiRobotVecEnv
 
-    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, subprocess=n_envs > 1)
+    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, subprocess=n_workers > 0,
+                           n_workers=max(1, n_workers))
     rng = np.random.default_rng(0)
     vec.reset()
     actions = rng.uniform(-1, 1, (vec.num_envs, 2)).astype(np.float32)
@@ -97,14 +102,14 @@ def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int) -> float:
     return steps * vec.num_envs / total
 
 
-def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int) -> float:
+def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int, n_workers: int) -> float:
     import torch
     from stable_baselines3 import PPO
 
     from agents.sb3_vec import MultiRobotVecEnv
 
     torch.set_num_threads(1)
-    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, subprocess=n_envs > 1)
+    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, n_workers=n_workers)
     n_steps = max(16, timesteps // vec.num_envs // 2)
     model = PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=min(64, n_steps * vec.num_envs),
                 n_epochs=4, seed=seed, verbose=0, device="cpu")
@@ -142,10 +147,14 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--no-vec", action="store_true", help="skip the VecEnv and PPO parts")
+    parser.add_argument("--vec-copies", type=int, default=4,
+                        help="env copies of the 2-process VecEnv (default: %(default)s)")
     parser.add_argument("--scaling", action="store_true", help="resolution/look-alike tables")
     args = parser.parse_args(argv)
     if args.steps < 10:
         parser.error(f"--steps must be >= 10, got {args.steps}")
+    if args.vec_copies < 2:
+        parser.error(f"--vec-copies must be >= 2, got {args.vec_copies}")
     floor, render_ms = floor_steps_per_s(args.steps, args.seed)
     full, stages = env_steps_per_s(args.steps, args.seed)
     result = {"scenario": "hard", "steps": args.steps, "floor_steps_per_s": floor,
@@ -153,15 +162,21 @@ def main(argv: list[str] | None = None) -> dict:
               "render_ms_per_frame": render_ms, "stage_ms_per_step": stages}
     if not args.no_vec:
         # The machine is shared and noisy: alternate the two set-ups and take medians.
-        ones, twos = [], []
+        k = args.vec_copies
+        vec_steps = max(5, args.steps // k)
+        runs: dict[str, list[float]] = {"one": [], "two": [], "one_1": [], "two_1": []}
         for _ in range(3):
-            ones.append(vec_agent_steps_per_s(1, args.steps // 2, args.seed))
-            twos.append(vec_agent_steps_per_s(2, args.steps // 2, args.seed))
-        one, two = float(np.median(ones)), float(np.median(twos))
-        ppo = ppo_agent_steps_per_s(2, args.steps * 3, args.seed)
-        result.update({"vec_agent_steps_per_s_1proc": one, "vec_agent_steps_per_s": two,
-                       "vec_speedup_2proc": two / one, "ppo_agent_steps_per_s": ppo,
-                       "ppo_to_vec_ratio": ppo / two})
+            runs["one"].append(vec_agent_steps_per_s(k, vec_steps, args.seed))
+            runs["two"].append(vec_agent_steps_per_s(k, vec_steps, args.seed, n_workers=2))
+            runs["one_1"].append(vec_agent_steps_per_s(1, args.steps // 2, args.seed))
+            runs["two_1"].append(vec_agent_steps_per_s(2, args.steps // 2, args.seed, 2))
+        med = {name: float(np.median(v)) for name, v in runs.items()}
+        ppo = ppo_agent_steps_per_s(k, args.steps * 3, args.seed, n_workers=2)
+        result.update({"vec_copies": k, "vec_agent_steps_per_s_1proc": med["one"],
+                       "vec_agent_steps_per_s": med["two"],
+                       "vec_speedup_2proc": med["two"] / med["one"],
+                       "vec_speedup_2proc_1copy": med["two_1"] / med["one_1"],
+                       "ppo_agent_steps_per_s": ppo, "ppo_to_vec_ratio": ppo / med["two"]})
     if args.scaling:
         result["scaling"] = scaling(max(10, args.steps // 3), args.seed)
     for k, v in result.items():

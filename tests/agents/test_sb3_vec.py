@@ -187,3 +187,27 @@ def test_vec_check_nan_passes_on_random_actions():
             assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))
     finally:
         venv.close()
+
+
+def test_copies_grouped_on_fewer_workers_equal_one_copy_per_worker():
+    kwargs = dict(scenario=SCENARIO, n_envs=3, seed=11, max_cycles=MAX_CYCLES)
+    grouped = MultiRobotVecEnv(n_workers=2, **kwargs)  # copies {0, 1} and {2}
+    local = MultiRobotVecEnv(subprocess=False, **kwargs)
+    try:
+        assert grouped.n_workers == 2 and grouped.num_envs == 3 * NUM_ROBOTS
+        first_g, run_g = _run(grouped, MAX_CYCLES + 2)
+        first_l, run_l = _run(local, MAX_CYCLES + 2)
+        assert np.array_equal(first_g, first_l)
+        for (og, rg, dg, _), (ol, rl, dl, _) in zip(run_g, run_l, strict=True):
+            assert np.array_equal(og, ol) and np.array_equal(rg, rl) and np.array_equal(dg, dl)
+        grouped.set_attr("max_cycles", 77, indices=[7])  # stream 7 is copy 2 (worker 1)
+        assert grouped.get_attr("max_cycles") == [MAX_CYCLES] * 6 + [77] * 3
+        assert len(grouped.get_images()) == 3
+    finally:
+        grouped.close()
+        local.close()
+    for bad in (0, 4, True):
+        with pytest.raises(ValueError, match="n_workers must be an integer in"):
+            MultiRobotVecEnv(SCENARIO, n_envs=3, n_workers=bad)
+    with pytest.raises(ValueError, match="n_workers must be 1 without subprocesses"):
+        MultiRobotVecEnv(SCENARIO, n_envs=2, subprocess=False, n_workers=2)
