@@ -290,9 +290,11 @@ def make_training_env(
     subprocess: bool | None = None,
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+    n_workers: int | None = None,
 ) -> Any:
     """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics);
-    ``prior`` (shared mode only) makes actions residuals on the heuristic."""
+    ``prior`` (shared mode only) makes actions residuals on the heuristic; ``n_workers``
+    (shared mode only) runs the copies on that many worker processes."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from agents.sb3_vec import MultiRobotVecEnv
@@ -300,11 +302,13 @@ def make_training_env(
     if mode == "shared":
         venv = MultiRobotVecEnv(
             scenario, n_envs=n_envs, seed=seed, subprocess=subprocess, prior=prior,
-            residual_scale=residual_scale, **overrides
+            residual_scale=residual_scale, n_workers=n_workers, **overrides
         )
     else:
         if prior != "none":
             raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
+        if n_workers is not None:
+            raise ValueError(f"n_workers needs mode 'shared', got {mode!r}")
         factories = [partial(CentralTrackingEnv, scenario, **overrides) for _ in range(n_envs)]
         use_subprocess = n_envs > 1 if subprocess is None else subprocess
         if use_subprocess:
@@ -470,6 +474,7 @@ def train(
     learning_rate: float | None = None,
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+    n_workers: int | None = None,
 ) -> TrainResult:
     """Train PPO as the module docstring describes; the arguments mirror the CLI flags.
 
@@ -489,6 +494,8 @@ def train(
             deviation is then :data:`PRIOR_LOG_STD_INIT`, so that early exploration stays
             near the heuristic.
         residual_scale: Largest change the residual makes to the heuristic's command.
+        n_workers: Worker processes for the ``n_envs`` copies (shared mode; default one per
+            copy); e.g. ``n_envs=4, n_workers=2`` on 2 cores.
 
     Raises:
         ValueError: For bad arguments (see :func:`check_arguments`).
@@ -513,8 +520,9 @@ def train(
         "learning_rate": learning_rate,
         "prior": prior,
         "residual_scale": residual_scale,
+        "n_workers": n_workers,
     }
-    extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale")
+    extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale", "n_workers")
     checked = {k: v for k, v in args.items() if k not in extra}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
     if init not in ("random", "heuristic"):
@@ -527,6 +535,13 @@ def train(
                                           0 < learning_rate < 1):
         raise ValueError(f"learning_rate must be a number in (0, 1), got {learning_rate!r}")
     check_prior(prior, residual_scale)
+    if n_workers is not None and not (
+        mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
+    ):
+        raise ValueError(
+            f"--n-workers must be an integer in [1, --n-envs = {n_envs}] with --mode shared, "
+            f"got {n_workers!r}"
+        )
     if prior != "none" and (mode != "shared" or init != "random"):
         raise ValueError(f"prior {prior!r} needs mode 'shared' and init 'random'")
     hyper = dict(PPO_HYPERPARAMETERS)
@@ -552,7 +567,7 @@ def train(
     meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale)
 
     venv = make_training_env(mode, scenario, n_envs, seed, overrides, subprocess,
-                             prior=prior, residual_scale=residual_scale)
+                             prior=prior, residual_scale=residual_scale, n_workers=n_workers)
     try:
         if resume is not None:
             model = learned.load_ppo(resume, env=venv)
@@ -748,6 +763,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"PPO learning rate in (0, 1) (default {PPO_HYPERPARAMETERS['learning_rate']})",
     )
     parser.add_argument(
+        "--n-workers", type=int, default=None,
+        help="worker processes for the --n-envs copies, each running a block of copies "
+        "(shared mode; default: one per copy)",
+    )
+    parser.add_argument(
         "--prior", default="none", choices=PRIORS,
         help="heuristic: learn a residual on the heuristic's action (shared mode only; "
         "see agents.residual) (default: %(default)s)",
@@ -767,8 +787,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
-        extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale")
+        extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale", "n_workers")
         check_prior(ns.prior, ns.residual_scale)
+        if ns.n_workers is not None and not (ns.mode == "shared" and
+                                             1 <= ns.n_workers <= ns.n_envs):
+            raise ValueError(f"--n-workers must be in [1, --n-envs = {ns.n_envs}] with "
+                             f"--mode shared, got {ns.n_workers}")
         if ns.prior != "none" and (ns.mode != "shared" or ns.init != "random"):
             raise ValueError(f"--prior {ns.prior} needs --mode shared and --init random")
         check_arguments(**{k: v for k, v in kwargs.items() if k not in extra})

@@ -211,6 +211,11 @@ def test_resume_continues_the_timestep_count(shared_run, tmp_path):
         (["--checkpoint-every", "-1"], "--checkpoint-every"),
         (["--max-cycles", "0"], "--max-cycles must be an integer >= 1, got 0"),
         (["--resume", "missing.zip"], "--resume 'missing.zip': no such file"),
+        (["--n-envs", "2", "--n-workers", "3"], "--n-workers must be in [1, --n-envs = 2]"),
+        (["--mode", "central", "--n-workers", "1"], "with --mode shared, got 1"),
+        (["--prior", "oracle"], "--prior"),
+        (["--prior", "heuristic", "--mode", "central"], "--prior heuristic needs --mode shared"),
+        (["--residual-scale", "0"], "residual_scale must be a number in (0, 2]"),
     ],
 )
 def test_cli_usage_errors_exit_2_naming_the_flag(argv, message, tmp_path, capsys, monkeypatch):
