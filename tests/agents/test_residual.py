@@ -140,3 +140,19 @@ def test_metadata_without_a_prior_reads_as_none(tmp_path):
     learned.write_policy_meta(tmp_path, meta)
     with pytest.raises(ValueError, match="prior must be one of"):
         learned.read_policy_meta(tmp_path / "model.zip")
+
+
+def test_the_shipped_pretrained_policy_fits_this_env():
+    """The shipped policy loads against the current observation layout and drives the env."""
+    policy = learned.load_learned_policy("pretrained")
+    env = envs.parallel_env(policy.meta["scenario"], max_cycles=3,
+                            **policy.meta["env_overrides"])
+    try:
+        obs, _ = env.reset(seed=0)
+        policy.reset(env, seed=0)
+        while env.agents:
+            actions = policy.act(obs)
+            assert all(a.shape == (2,) and np.all(np.abs(a) <= 1) for a in actions.values())
+            obs, *_ = env.step(actions)
+    finally:
+        env.close()
