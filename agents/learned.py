@@ -60,9 +60,7 @@ def policy_meta(
     (with ``prior``: see ``agents.residual``)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
-    check_prior(prior, residual_scale)
-    if prior != "none" and mode != "shared":
-        raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
+    check_prior(prior, residual_scale, mode)
     return {
         "format": META_FORMAT,
         "algorithm": "PPO",
@@ -133,9 +131,7 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
     meta.setdefault("prior", "none")  # written before priors existed
     meta.setdefault("residual_scale", DEFAULT_RESIDUAL_SCALE)
     try:
-        check_prior(meta["prior"], meta["residual_scale"])
-        if meta["prior"] != "none" and meta.get("mode") != "shared":
-            raise ValueError(f"prior {meta['prior']!r} needs mode 'shared'")
+        check_prior(meta["prior"], meta["residual_scale"], meta.get("mode"))
     except ValueError as exc:
         problems.append(str(exc))
     if problems:
@@ -226,9 +222,7 @@ class LearnedPolicy:
         self.agents = list(envs.AGENTS)
         self.prior_name = str(self.meta.get("prior", "none"))
         scale = self.meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
-        check_prior(self.prior_name, scale)
-        if self.prior_name != "none" and mode != "shared":
-            raise ValueError(f"prior {self.prior_name!r} needs mode 'shared', got {mode!r}")
+        check_prior(self.prior_name, scale, mode)
         self.prior = HeuristicPrior(scale) if self.prior_name == "heuristic" else None
         n = len(self.agents)
         size = policy_obs_size(self.prior_name)

@@ -45,10 +45,14 @@ PRIOR_FIELDS = ("prior_speed", "prior_turn")
 """Names of the two values appended to the observation under a prior."""
 
 
-def check_prior(prior: Any, residual_scale: Any) -> None:
-    """Raise ``ValueError`` naming the bad value of ``prior`` or ``residual_scale``."""
+def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared") -> None:
+    """Raise ``ValueError`` naming the bad value of ``prior`` or ``residual_scale``, or a
+    prior used with a ``mode`` other than ``"shared"`` (a residual acts on one robot's
+    command)."""
     if prior not in PRIORS:
         raise ValueError(f"prior must be one of {list(PRIORS)}, got {prior!r}")
+    if prior != "none" and mode != "shared":
+        raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
     ok = isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
     if not ok or not (math.isfinite(residual_scale) and 0.0 < residual_scale <= 2.0):
         raise ValueError(f"residual_scale must be a number in (0, 2], got {residual_scale!r}")

@@ -305,8 +305,7 @@ def make_training_env(
             residual_scale=residual_scale, n_workers=n_workers, **overrides
         )
     else:
-        if prior != "none":
-            raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
+        check_prior(prior, residual_scale, mode)
         if n_workers is not None:
             raise ValueError(f"n_workers needs mode 'shared', got {mode!r}")
         factories = [partial(CentralTrackingEnv, scenario, **overrides) for _ in range(n_envs)]
@@ -411,6 +410,45 @@ def check_arguments(
                     f"{meta['mode']}, but --mode is {mode}"
                 )
     return overrides
+
+
+def check_training_options(
+    mode: str,
+    n_envs: int,
+    resume: str | Path | None,
+    init: str,
+    bc_episodes: int,
+    learning_rate: float | None,
+    prior: str,
+    residual_scale: float,
+    n_workers: int | None,
+) -> None:
+    """Validate the options of :func:`train` that :func:`check_arguments` does not cover
+    (warm start, learning rate, prior, workers); the CLI and :func:`train` both call it.
+
+    Raises:
+        ValueError: Naming the flag, the bad value and what is allowed.
+    """
+    if init not in ("random", "heuristic"):
+        raise ValueError(f"--init must be 'random' or 'heuristic', got {init!r}")
+    if init == "heuristic" and (mode != "shared" or resume is not None):
+        raise ValueError("--init heuristic needs --mode shared and no --resume")
+    if not (_is_int(bc_episodes) and bc_episodes >= 1):
+        raise ValueError(f"--bc-episodes must be an integer >= 1, got {bc_episodes!r}")
+    if learning_rate is not None and not (isinstance(learning_rate, float) and
+                                          0 < learning_rate < 1):
+        raise ValueError(f"--learning-rate must be a number in (0, 1), got {learning_rate!r}")
+    if prior != "none" and (mode != "shared" or init != "random"):
+        raise ValueError(f"--prior {prior} needs --mode shared and --init random, got "
+                         f"--mode {mode} --init {init}")
+    check_prior(prior, residual_scale, mode)
+    if n_workers is not None and not (
+        mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
+    ):
+        raise ValueError(
+            f"--n-workers must be in [1, --n-envs = {n_envs}] with --mode shared, "
+            f"got {n_workers!r}"
+        )
 
 
 # ------------------------------------------------------------------------- train
@@ -525,25 +563,8 @@ def train(
     extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale", "n_workers")
     checked = {k: v for k, v in args.items() if k not in extra}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
-    if init not in ("random", "heuristic"):
-        raise ValueError(f"init must be 'random' or 'heuristic', got {init!r}")
-    if init == "heuristic" and (mode != "shared" or resume is not None):
-        raise ValueError("init='heuristic' needs mode 'shared' and no resume")
-    if not (_is_int(bc_episodes) and bc_episodes >= 1):
-        raise ValueError(f"bc_episodes must be an integer >= 1, got {bc_episodes!r}")
-    if learning_rate is not None and not (isinstance(learning_rate, float) and
-                                          0 < learning_rate < 1):
-        raise ValueError(f"learning_rate must be a number in (0, 1), got {learning_rate!r}")
-    check_prior(prior, residual_scale)
-    if n_workers is not None and not (
-        mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
-    ):
-        raise ValueError(
-            f"--n-workers must be an integer in [1, --n-envs = {n_envs}] with --mode shared, "
-            f"got {n_workers!r}"
-        )
-    if prior != "none" and (mode != "shared" or init != "random"):
-        raise ValueError(f"prior {prior!r} needs mode 'shared' and init 'random'")
+    check_training_options(mode, n_envs, resume, init, bc_episodes, learning_rate, prior,
+                           residual_scale, n_workers)
     hyper = dict(PPO_HYPERPARAMETERS)
     if prior != "none":
         hyper["policy_kwargs"] = {**hyper.get("policy_kwargs", {}),
@@ -788,22 +809,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
         extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale", "n_workers")
-        check_prior(ns.prior, ns.residual_scale)
-        if ns.n_workers is not None and not (ns.mode == "shared" and
-                                             1 <= ns.n_workers <= ns.n_envs):
-            raise ValueError(f"--n-workers must be in [1, --n-envs = {ns.n_envs}] with "
-                             f"--mode shared, got {ns.n_workers}")
-        if ns.prior != "none" and (ns.mode != "shared" or ns.init != "random"):
-            raise ValueError(f"--prior {ns.prior} needs --mode shared and --init random")
         check_arguments(**{k: v for k, v in kwargs.items() if k not in extra})
-        if ns.learning_rate is not None and not 0 < ns.learning_rate < 1:
-            raise ValueError(f"--learning-rate must be in (0, 1), got {ns.learning_rate}")
-        if ns.init not in ("random", "heuristic"):
-            raise ValueError(f"--init must be 'random' or 'heuristic', got {ns.init!r}")
-        if ns.init == "heuristic" and (ns.mode != "shared" or ns.resume is not None):
-            raise ValueError("--init heuristic needs --mode shared and no --resume")
-        if ns.bc_episodes < 1:
-            raise ValueError(f"--bc-episodes must be >= 1, got {ns.bc_episodes}")
+        check_training_options(ns.mode, ns.n_envs, ns.resume, ns.init, ns.bc_episodes,
+                               ns.learning_rate, ns.prior, ns.residual_scale, ns.n_workers)
         Path(ns.out).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:
         parser.error(str(exc))

@@ -123,7 +123,7 @@ def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
 
 
 def test_prior_needs_shared_mode(tmp_path):
-    with pytest.raises(ValueError, match="needs mode 'shared'"):
+    with pytest.raises(ValueError, match="needs --mode shared"):
         train.train(96, scenario="clear", out=tmp_path, mode="central", n_envs=1,
                     progress_bar=False, prior="heuristic")
     with pytest.raises(ValueError, match="needs mode 'shared'"):
