@@ -300,7 +300,6 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """Fill the perception/fusion part of robot ``j``'s observation (no ground truth)."""
         ix = obs_table.INDEX
         out = self._fused
-        cfg = self.config
         mates = [m for m in range(NUM_ROBOTS) if m != j]
         for k, m in enumerate(mates):
             v[ix[f"mate{k + 1}_in_omega"]] = float(out.omega[m])
@@ -321,25 +320,26 @@ class MultiRobotTrackingEnv(ParallelEnv):
         v[ix["tracking_confidence"]] = self._measurements[j].tracking_confidence
         box = self.decided_box(j)
         if box is not None:
-            bx, by, bw, bh = box
-            v[ix["box_visible"]] = 1.0
-            v[ix["box_cx"]] = (bx + bw / 2) / cfg.image_width
-            v[ix["box_cy"]] = (by + bh / 2) / cfg.image_height
-            v[ix["box_w"]] = bw / cfg.image_width
-            v[ix["box_h"]] = bh / cfg.image_height
+            self._box_fields(v, "box", box)
         # The robot's own best candidate, whether or not the team has decided: what it
         # would vote for alone (lets a searching robot approach a promising object).
         m = self._measurements[j]
         if len(m.boxes):
             fused = m.scores @ out.feature_weights[j]
             best = int(np.argmax(fused))
-            bx, by, bw, bh = m.boxes[best]
-            v[ix["cand_visible"]] = 1.0
             v[ix["cand_score"]] = fused[best] / 2.0
-            v[ix["cand_cx"]] = (bx + bw / 2) / cfg.image_width
-            v[ix["cand_cy"]] = (by + bh / 2) / cfg.image_height
-            v[ix["cand_w"]] = bw / cfg.image_width
-            v[ix["cand_h"]] = bh / cfg.image_height
+            self._box_fields(v, "cand", m.boxes[best])
+
+    def _box_fields(self, v: np.ndarray, prefix: str, box: Any) -> None:
+        """``{prefix}_visible`` = 1 and the box's centre and size relative to the image."""
+        ix = obs_table.INDEX
+        cfg = self.config
+        bx, by, bw, bh = box
+        v[ix[f"{prefix}_visible"]] = 1.0
+        v[ix[f"{prefix}_cx"]] = (bx + bw / 2) / cfg.image_width
+        v[ix[f"{prefix}_cy"]] = (by + bh / 2) / cfg.image_height
+        v[ix[f"{prefix}_w"]] = bw / cfg.image_width
+        v[ix[f"{prefix}_h"]] = bh / cfg.image_height
 
     def decided_box(self, j: int) -> tuple[float, float, float, float] | None:
         """Robot ``j``'s box on the team's decided region (its tracked box while tracking)."""
