@@ -79,7 +79,14 @@ class ProposalExtractor:
         bins = self.config.hue_bins
         hue = np.arange(256)
         self._sector_lut = ((((hue + 90 // bins) % 180) * bins) // 180).astype(np.uint8)
+        self._sector_lut1 = self._sector_lut + 1  # 0 is left for the background
         self.last_hsv: NDArray[np.uint8] | None = None
+        # An 8-bit pixel with every channel >= L has saturation
+        # 255 (max - min) / max <= 255 (255 - L) / L; when min_saturation is above that (by
+        # a rounding margin), no sky pixel is foreground and the sky mask is skipped.
+        level = self.config.sky_level
+        self._sky_can_pass = level == 0 or (
+            self.config.min_saturation <= 255 * (255 - level) / level + 1)
 
     def __call__(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
         """Candidate boxes, shape (N, 4), float, as (x, y, w, h) in pixels, largest first.
@@ -102,21 +109,38 @@ class ProposalExtractor:
         hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
         self.last_hsv = hsv
         fg = cv2.inRange(hsv, (0, cfg.min_saturation, cfg.min_value), (180, 255, 255))
-        sky = cv2.inRange(image, (cfg.sky_level,) * 3, (255, 255, 255))
-        cv2.bitwise_and(fg, cv2.bitwise_not(sky), dst=fg)
-        sector = cv2.LUT(hsv[..., 0], self._sector_lut)
-        counts = np.bincount(sector[fg > 0], minlength=cfg.hue_bins)
-        boxes = []
-        for b in np.flatnonzero(counts >= cfg.min_area_px):
-            mask = cv2.bitwise_and(fg, cv2.inRange(sector, int(b), int(b)))
-            mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, self._kernel)
-            _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-            for x, y, bw, bh, area in stats[1:]:
-                if area >= cfg.min_area_px and min(bw, bh) >= cfg.min_side_px:
-                    boxes.append((x, y, bw, bh, area))
-        if not boxes:
+        if self._sky_can_pass:
+            sky = cv2.inRange(image, (cfg.sky_level,) * 3, (255, 255, 255))
+            cv2.bitwise_and(fg, cv2.bitwise_not(sky), dst=fg)
+        # 1 + hue sector where foreground, 0 elsewhere (fg is 0 or 255).
+        labels = cv2.bitwise_and(cv2.LUT(cv2.extractChannel(hsv, 0), self._sector_lut1), fg)
+        counts = cv2.calcHist([labels], [0], None, [cfg.hue_bins + 1],
+                              [0, cfg.hue_bins + 1]).ravel()[1:]
+        pad = cfg.close_px  # the closing never reaches this far past the sector's pixels
+        found = []
+        for b in np.flatnonzero(counts >= cfg.min_area_px).tolist():
+            mask = cv2.compare(labels, b + 1, cv2.CMP_EQ)
+            # Work on the sector's bounding rectangle plus a margin: the closing and the
+            # components are the same as on the whole image, at a fraction of the cost.
+            rx, ry, rw, rh = cv2.boundingRect(mask)
+            # (even origin: the labelling scans 2x2 blocks, so the component order, which
+            # breaks ties between equal areas, stays that of the whole image)
+            x0, y0 = max(rx - pad, 0) & ~1, max(ry - pad, 0) & ~1
+            x1, y1 = min(rx + rw + pad, w), min(ry + rh + pad, h)
+            roi = cv2.morphologyEx(mask[y0:y1, x0:x1], cv2.MORPH_CLOSE, self._kernel)
+            _, _, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
+            stats = stats[1:]
+            keep = (stats[:, 4] >= cfg.min_area_px) & (
+                np.minimum(stats[:, 2], stats[:, 3]) >= cfg.min_side_px)
+            stats = stats[keep]
+            stats[:, 0] += x0
+            stats[:, 1] += y0
+            found.append(stats)
+        if not found:
             return np.zeros((0, 4))
-        arr = np.array(boxes, dtype=np.float64)
+        arr = np.concatenate(found).astype(np.float64)
+        if len(arr) == 0:
+            return np.zeros((0, 4))
         arr = arr[np.argsort(-arr[:, 4], kind="stable")][: cfg.max_boxes]
         grow = np.round(arr[:, 3] * cfg.grow_bottom)
         arr[:, 3] = np.minimum(arr[:, 3] + grow, h - arr[:, 1])
