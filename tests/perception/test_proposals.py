@@ -101,3 +101,53 @@ def _random_models():
                              feature_parameters("hog")),
             LinearScoreModel(rng.normal(size=HS_DIM), 0.0, 1.0, 0.0, "hs",
                              feature_parameters("hs")))
+
+
+def _reference_proposals(image, cfg):
+    """The stage written plainly: every sector on the whole image, Python filtering."""
+    import cv2
+
+    hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    fg = cv2.inRange(hsv, (0, cfg.min_saturation, cfg.min_value), (180, 255, 255))
+    sky = cv2.inRange(image, (cfg.sky_level,) * 3, (255, 255, 255))
+    fg = fg & ~sky
+    hue = hsv[..., 0].astype(int)
+    sector = (((hue + 90 // cfg.hue_bins) % 180) * cfg.hue_bins) // 180
+    kernel = np.ones((cfg.close_px, cfg.close_px), np.uint8)
+    boxes = []
+    for b in range(cfg.hue_bins):
+        mask = np.where((fg > 0) & (sector == b), 255, 0).astype(np.uint8)
+        if np.count_nonzero(mask) < cfg.min_area_px:
+            continue
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+        _, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        for x, y, w, h, area in stats[1:].tolist():
+            if area >= cfg.min_area_px and min(w, h) >= cfg.min_side_px:
+                boxes.append((x, y, w, h, area))
+    boxes.sort(key=lambda r: -r[4])  # stable: ties keep sector, then label order
+    out = np.array(boxes[: cfg.max_boxes], dtype=np.float64).reshape(-1, 5)[:, :4]
+    return out
+
+
+@pytest.mark.parametrize("cfg", [
+    ProposalConfig(),
+    ProposalConfig(min_saturation=3),  # the sky mask matters
+    ProposalConfig(close_px=5, hue_bins=9, min_area_px=4),
+    ProposalConfig(sky_level=200, min_saturation=60, max_boxes=3),
+    ProposalConfig(min_area_px=4, min_side_px=2, max_boxes=256),  # many small ties
+])
+def test_matches_a_plain_reference_on_noisy_blob_images(cfg):
+    # Blobs of random hue on a grey/white background plus heavy noise: many components,
+    # many equal areas (ties), blobs at the image border.
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        img = np.full((96, 128, 3), 130, np.uint8)
+        img[: rng.integers(0, 30)] = 255  # sky
+        for _ in range(rng.integers(1, 9)):
+            x, y = rng.integers(-10, 128), rng.integers(-10, 96)
+            w, h = rng.integers(2, 40), rng.integers(2, 30)
+            img[max(y, 0):y + h, max(x, 0):x + w] = rng.integers(0, 256, 3)
+        noisy = np.clip(img.astype(int) + rng.integers(-70, 70, img.shape), 0, 255)
+        for image in (img, noisy.astype(np.uint8)):
+            np.testing.assert_array_equal(ProposalExtractor(cfg)(image),
+                                          _reference_proposals(image, cfg))
