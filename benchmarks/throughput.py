@@ -2,14 +2,16 @@
 
 Usage::
 
-    python benchmarks/throughput.py [--json FILE] [--steps N] [--scaling]
+    python benchmarks/throughput.py [--json FILE] [--steps N] [--rounds R] [--scaling]
 
 Measured in one run on the same seeded ``hard`` scene at the default resolution (ratios are
 what count on a noisy shared machine):
 
 - ``floor_steps_per_s``: move the world and render the three cameras, nothing else;
 - ``env_steps_per_s``: the full env step (perception, fusion, observations, ground truth);
-- ``ratio`` = env / floor, and a per-stage breakdown of the step in ms;
+- ``ratio`` = env / floor, and a per-stage breakdown of the step in ms; floor and env
+  alternate in ``--rounds`` rounds of ``--steps`` steps, and the figures are medians over
+  the rounds (``ratio_min``/``ratio_max`` show the spread);
 - ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with
   ``--vec-copies`` env copies (default 4) on 2 worker processes, ``vec_speedup_2proc``
   against the same copies in one process (medians of 3 alternating runs each); also
@@ -145,6 +147,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rounds", type=int, default=5,
+                        help="alternating floor/env rounds; medians are reported")
     parser.add_argument("--json", default=None)
     parser.add_argument("--no-vec", action="store_true", help="skip the VecEnv and PPO parts")
     parser.add_argument("--vec-copies", type=int, default=4,
@@ -153,13 +157,27 @@ def main(argv: list[str] | None = None) -> dict:
     args = parser.parse_args(argv)
     if args.steps < 10:
         parser.error(f"--steps must be >= 10, got {args.steps}")
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
     if args.vec_copies < 2:
         parser.error(f"--vec-copies must be >= 2, got {args.vec_copies}")
-    floor, render_ms = floor_steps_per_s(args.steps, args.seed)
-    full, stages = env_steps_per_s(args.steps, args.seed)
-    result = {"scenario": "hard", "steps": args.steps, "floor_steps_per_s": floor,
-              "env_steps_per_s": full, "ratio": full / floor,
-              "render_ms_per_frame": render_ms, "stage_ms_per_step": stages}
+    # The machine is shared and noisy: floor and env alternate in rounds; the figures are
+    # the medians over the rounds (the ratio is the median of the per-round ratios).
+    floors, fulls, renders, stage_rows = [], [], [], []
+    for _ in range(args.rounds):
+        floor, render_ms = floor_steps_per_s(args.steps, args.seed)
+        full, stages = env_steps_per_s(args.steps, args.seed)
+        floors.append(floor)
+        fulls.append(full)
+        renders.append(render_ms)
+        stage_rows.append(stages)
+    ratios = [f / b for f, b in zip(fulls, floors, strict=True)]
+    stages = {k: float(np.median([row[k] for row in stage_rows])) for k in stage_rows[0]}
+    result = {"scenario": "hard", "steps": args.steps, "rounds": args.rounds,
+              "floor_steps_per_s": float(np.median(floors)),
+              "env_steps_per_s": float(np.median(fulls)), "ratio": float(np.median(ratios)),
+              "ratio_min": min(ratios), "ratio_max": max(ratios),
+              "render_ms_per_frame": float(np.median(renders)), "stage_ms_per_step": stages}
     if not args.no_vec:
         # The machine is shared and noisy: alternate the two set-ups and take medians.
         k = args.vec_copies

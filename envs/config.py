@@ -122,6 +122,8 @@ class EnvConfig:
     # BLAS threads of the process, set when the env is created (0: leave them as they are);
     # see perception/threads.py.
     blas_threads: int = 1
+    # OpenCV threads of the process, likewise (0: leave them as they are).
+    opencv_threads: int = 1
 
     # Fusion (Algorithm 1).
     fusion_mode: str = "adaptive"
@@ -176,6 +178,7 @@ class EnvConfig:
             raise ValueError(f"model_dir must be None (the shipped models) or a directory path "
                              f"string, got {self.model_dir!r}")
         _check_range("blas_threads", self.blas_threads, 0, 256, integer=True)
+        _check_range("opencv_threads", self.opencv_threads, 0, 256, integer=True)
         _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)

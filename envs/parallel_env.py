@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from time import perf_counter
 from typing import Any
 
+import cv2
 import gymnasium
 import numpy as np
 from gymnasium.utils import seeding
@@ -22,7 +23,7 @@ from envs.world import NUM_ROBOTS, CameraFrame, World
 from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion, boxes_to_ground
 from perception.models import load_models
 from perception.pipeline import FrameMeasurement, RobotPerception
-from perception.threads import set_blas_threads
+from perception.threads import set_blas_threads, set_opencv_threads
 
 # A team decision within this distance of the true target is "on the target".
 ON_TARGET_RADIUS_M = 0.5
@@ -45,6 +46,19 @@ def candidate_points(boxes: np.ndarray, camera_model, pose) -> np.ndarray:
     dist = np.linalg.norm(direction, axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
         return near + OBJECT_HALF_DEPTH_M * direction / dist
+
+def _ids_present(seg: np.ndarray) -> list[int]:
+    """The distinct non-negative ids of a segmentation mask, ascending."""
+    top = int(seg.max())
+    if top < 0:
+        return []
+    if top < 255:  # a 256-bin histogram of a uint8 copy is several times faster
+        small = seg.astype(np.uint8)  # -1 (no body) becomes 255, which is not counted
+        counts = cv2.calcHist([small], [0], None, [top + 1], [0, top + 1]).ravel()
+    else:
+        counts = np.bincount(seg.ravel()[seg.ravel() >= 0], minlength=top + 1)
+    return np.flatnonzero(counts).tolist()
+
 
 AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
 
@@ -84,6 +98,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
             a: gymnasium.spaces.Box(obs_table.LOW, obs_table.HIGH, dtype=np.float32)
             for a in self.possible_agents}
         set_blas_threads(self.config.blas_threads)
+        set_opencv_threads(self.config.opencv_threads)
         models = load_models(self.config.model_dir)  # before the world: no leak on error
         self._world = World(self.config)
         self._perception = [RobotPerception(models) for _ in range(NUM_ROBOTS)]
@@ -233,8 +248,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 perception.stop_tracking()
         t4 = perf_counter()
         # Ground truth: evaluation and reward only.
-        self._visible = np.array([world.visible_fraction(j, f.pose)
-                                  for j, f in enumerate(self._frames)])
+        self._visible = world.visible_fractions([f.pose for f in self._frames])
         stages = self._stage_seconds
         stages["render"] += t1 - t0
         stages["perception"] += t2 - t1
@@ -368,21 +382,18 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """Ground truth for robot ``j`` (evaluation and reward only, never an agent input)."""
         world = self._world
         seg = self._frames[j].seg
-        target_id = world.body_ids[0]
-        counts = np.bincount((seg.ravel() + 1), minlength=1)
-        ys, xs = np.nonzero(seg == target_id)
-        box = None if len(xs) == 0 else (int(xs.min()), int(ys.min()),
-                                         int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1))
+        target = (seg == world.body_ids[0]).view(np.uint8)
+        pixels = cv2.countNonZero(target)
+        box = cv2.boundingRect(target) if pixels else None
         names = world.object_names
-        in_view = tuple(sorted(names[i - 1] for i in np.nonzero(counts)[0]
-                               if (i - 1) in names))
+        in_view = tuple(sorted(names[i] for i in _ids_present(seg) if i in names))
         tx, ty, tyaw = world.object_poses[0]
         return {
             "target_xy": (float(tx), float(ty)),
             "target_yaw": float(tyaw),
             "visible_fraction": float(self._visible[j]),
             "target_box": box,
-            "target_pixels": int(len(xs)),
+            "target_pixels": int(pixels),
             "objects_in_view": in_view,
             "robot_pose": tuple(float(v) for v in world.robot_poses[j]),
             "decision_on_target": self._on_target,

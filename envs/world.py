@@ -179,19 +179,29 @@ class World:
         frustum with a free line of sight (ray casts). 1 = fully visible, 0 = not seen.
         ``pose`` is robot ``j``'s camera pose when the caller already has it."""
         pose = self.camera_pose(j) if pose is None else pose
+        return float(self.visible_fractions([pose])[0])
+
+    def visible_fractions(self, poses: list[CameraPose]) -> np.ndarray:
+        """``visible_fraction`` for several camera poses at once (one batch of ray casts)."""
         pts = self.target_sample_points()
-        uv, depth = project_points(pts, self.camera.model, pose)
-        in_view = ((depth > self.cfg.near_m) & (depth < self.cfg.far_m) & (uv[:, 0] >= 0)
-                   & (uv[:, 0] < self.camera.width) & (uv[:, 1] >= 0)
-                   & (uv[:, 1] < self.camera.height))
-        if not in_view.any():
-            return 0.0
-        eye = np.asarray(pose.eye_xyz, dtype=np.float64)
-        targets = pts[in_view]
-        hits = p.rayTestBatch([eye.tolist()] * len(targets), targets.tolist(),
-                              physicsClientId=self.client)
-        target_id = self.body_ids[0]
-        visible = sum(1 for h in hits if h[0] == target_id)
+        starts, ends, owner = [], [], []
+        for k, pose in enumerate(poses):
+            uv, depth = project_points(pts, self.camera.model, pose)
+            in_view = ((depth > self.cfg.near_m) & (depth < self.cfg.far_m) & (uv[:, 0] >= 0)
+                       & (uv[:, 0] < self.camera.width) & (uv[:, 1] >= 0)
+                       & (uv[:, 1] < self.camera.height))
+            n = int(in_view.sum())
+            if n:
+                starts += [list(pose.eye_xyz)] * n
+                ends += pts[in_view].tolist()
+                owner += [k] * n
+        visible = np.zeros(len(poses))
+        if owner:
+            hits = p.rayTestBatch(starts, ends, physicsClientId=self.client)
+            target_id = self.body_ids[0]
+            for k, h in zip(owner, hits, strict=True):
+                if h[0] == target_id:
+                    visible[k] += 1
         return visible / len(pts)
 
     def close(self) -> None:

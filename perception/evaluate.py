@@ -216,9 +216,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     from perception.models import load_models
-    from perception.threads import set_blas_threads
+    from perception.threads import set_blas_threads, set_opencv_threads
 
-    set_blas_threads(1)  # as in the env: the timings are of the single-threaded products
+    set_blas_threads(1)  # as in the env: the timings are of single-threaded perception
+    set_opencv_threads(1)
     models = load_models(args.models)
     t0 = time.perf_counter()
     report = classifier_report(models, args.scenes, args.views, args.seed)

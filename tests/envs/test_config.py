@@ -32,6 +32,7 @@ def test_overrides_apply():
     (dict(sigma=-0.1), "sigma"),
     (dict(blas_threads=-1), "blas_threads"),
     (dict(blas_threads=1.5), "blas_threads"),
+    (dict(opencv_threads=-2), "opencv_threads"),
     (dict(num_boxes=-1), "num_boxes"),
     (dict(num_moving_lookalikes=2), "num_moving_lookalikes"),
     (dict(reward_mode="score"), "reward_mode"),

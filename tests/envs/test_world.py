@@ -118,8 +118,25 @@ def test_occluder_between_robot_and_target_drops_visible_fraction():
     n_clear = int((clear.render(0).seg == clear.body_ids[0]).sum())
     n_partly = int((partly.render(0).seg == partly.body_ids[0]).sum())
     assert 0 < n_partly < n_clear
+    # All robots in one batch of ray casts: the same fractions as one robot at a time.
+    poses = [partly.camera_pose(j) for j in range(3)]
+    np.testing.assert_array_equal(partly.visible_fractions(poses),
+                                  [partly.visible_fraction(j) for j in range(3)])
+    assert partly.visible_fractions([]).shape == (0,)
     for w in (clear, blocked, partly):
         w.close()
+
+
+def test_ids_present_matches_numpy_unique_on_both_paths():
+    from envs.parallel_env import _ids_present
+
+    rng = np.random.default_rng(3)
+    for top in (0, 7, 254, 255, 300, 1000):
+        seg = rng.integers(-1, top + 1, (24, 32)).astype(np.int32)
+        seg[0, 0] = -1
+        expected = [int(i) for i in np.unique(seg) if i >= 0]
+        assert _ids_present(seg) == expected
+    assert _ids_present(np.full((4, 4), -1, np.int32)) == []
 
 
 def test_target_moves_along_its_path_and_not_through_obstacles():

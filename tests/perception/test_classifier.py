@@ -356,3 +356,20 @@ def test_blas_threads_setting_is_validated_and_applied() -> None:
     set_blas_threads(1)
     blas = [p for p in threadpool_info() if p["user_api"] == "blas"]
     assert blas and all(p["num_threads"] == 1 for p in blas)
+
+
+def test_opencv_threads_setting_is_validated_and_applied() -> None:
+    import cv2
+
+    from perception.threads import set_opencv_threads
+
+    before = cv2.getNumThreads()
+    with pytest.raises(ValueError, match="threads must be an integer >= 0, got 1.5"):
+        set_opencv_threads(1.5)
+    try:
+        set_opencv_threads(1)
+        assert cv2.getNumThreads() == 1
+        set_opencv_threads(0)  # leaves the setting alone
+        assert cv2.getNumThreads() == 1
+    finally:
+        cv2.setNumThreads(before)
