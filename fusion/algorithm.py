@@ -64,7 +64,16 @@ import numpy as np
 import numpy.typing as npt
 
 from fusion.association import Association, associate
-from fusion.equations import fuse_features, team_vote, update_feature_weights, voting_weight
+from fusion.equations import (
+    _update_finite_feature_weights,
+    _weighted_sum_of_finite,
+    voting_weight,
+)
+
+# Eqs. (1), (2) and (15) without input checks: every array the state machine passes is
+# finite float64 (validated RobotMeasurement scores, its own weights), and the checks of
+# the public functions cost more than the arithmetic on a step's few candidates.
+_fuse = _team_vote = _weighted_sum_of_finite
 
 __all__ = [
     "FEATURE_HOG",
@@ -369,7 +378,7 @@ class TeamFusion:
         for j, m in enumerate(items):
             rows = np.flatnonzero(members[:, j] >= 0)
             if rows.size:
-                scores[rows, j] = fuse_features(m.feature_scores[members[rows, j]], lam[j])
+                scores[rows, j] = _fuse(m.feature_scores[members[rows, j]], lam[j])
         return scores, members >= 0
 
     def _estimate_from(
@@ -401,7 +410,7 @@ class TeamFusion:
         items = self._check(measurements)
         priorities = []
         for j, m in enumerate(items):
-            priority = np.atleast_1d(fuse_features(m.feature_scores, self._lam[j])).copy()
+            priority = np.atleast_1d(_fuse(m.feature_scores, self._lam[j])).copy()
             if m.tracked_index is not None:
                 priority[m.tracked_index] = np.inf
             priorities.append(priority)
@@ -455,7 +464,7 @@ class TeamFusion:
         self._omega = omega.copy()
         scores, present = self._region_scores(items, regions, self._lam)
         voters = present & omega[None, :]
-        votes = np.atleast_1d(team_vote(scores, self._w[None, :] * voters))
+        votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * voters))
         eligible = np.flatnonzero(voters.any(axis=1))
         if eligible.size == 0:
             return self._output(items, regions, votes)
@@ -483,7 +492,7 @@ class TeamFusion:
         inside = np.flatnonzero(distance <= cfg.gate_radius_m)
         if inside.size == 0:
             scores, present = self._region_scores(items, regions, self._lam)
-            votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
+            votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
             return self._output(items, regions, votes)
         # The tracked region: of the regions inside the gate, the one that holds the most
@@ -491,7 +500,7 @@ class TeamFusion:
         # vote for most, then the nearest to the previous estimate. The nearest region
         # alone can be a stray candidate of one robot next to the target's true region.
         scores, present = self._region_scores(items, regions, self._lam)
-        prior_votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
+        prior_votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
         tracked = np.zeros(len(centres), dtype=np.int64)
         for j in np.flatnonzero(omega):
             if items[j].tracked_index is not None:
@@ -506,11 +515,11 @@ class TeamFusion:
             if cfg.mode in ("adaptive", "single") and members[j] >= 0:
                 feature_scores = items[j].feature_scores[members[j]]
                 previous = self._lam[j]
-                fused = fuse_features(feature_scores, previous)
-                self._lam[j] = update_feature_weights(feature_scores, fused, previous)
+                fused = _fuse(feature_scores, previous)
+                self._lam[j] = _update_finite_feature_weights(feature_scores, fused, previous)
 
         scores, present = self._region_scores(items, regions, self._lam)
-        votes = np.atleast_1d(team_vote(scores, self._w[None, :] * (present & omega)))
+        votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
         vote = float(votes[region])
         if vote < cfg.sigma:
             self.reset()

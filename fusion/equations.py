@@ -83,8 +83,14 @@ def _weighted_sum(
         raise ValueError(
             f"{values_name} must be finite where its weight is non-zero, got {bad[:3]!r}"
         )
-    products = np.where(active, weights * np.where(active, values, 0.0), 0.0)
-    return products.sum(axis=-1)[()]
+    return _weighted_sum_of_finite(np.where(active, values, 0.0), weights)
+
+
+def _weighted_sum_of_finite(values: FloatArray, weights: FloatArray) -> FloatArray | np.float64:
+    # The sum of eqs. (1) and (2) for float64 arrays known to be finite: what the state
+    # machine passes (validated measurements, its own weights) on every step, so it skips
+    # the checks above; the products and sums are the same, bit for bit.
+    return np.where(weights != 0.0, weights * values, 0.0).sum(axis=-1)[()]
 
 
 def fuse_features(scores: ArrayLike, weights: ArrayLike) -> FloatArray | np.float64:
@@ -180,10 +186,20 @@ def update_feature_weights(
     """
     if not (np.isfinite(eps) and eps > 0.0):
         raise ValueError(f"eps must be a finite number > 0, got {eps!r}")
-    scores = _float_array(feature_scores, "feature_scores", finite=True)
-    fused = _float_array(fused_score, "fused_score", finite=True)[..., np.newaxis]
-    previous = _float_array(previous_weights, "previous_weights", finite=True)
+    return _update_finite_feature_weights(
+        _float_array(feature_scores, "feature_scores", finite=True),
+        _float_array(fused_score, "fused_score", finite=True),
+        _float_array(previous_weights, "previous_weights", finite=True), eps)
+
+
+def _update_finite_feature_weights(
+    scores: FloatArray, fused: FloatArray, previous: FloatArray, eps: float = FUSED_SCORE_EPS
+) -> FloatArray:
+    # update_feature_weights for float64 inputs known to be finite (see
+    # _weighted_sum_of_finite).
+    fused = np.asarray(fused)[..., np.newaxis]
     scores, fused, previous = np.broadcast_arrays(scores, fused, previous)
     defined = np.abs(fused) >= eps
     ratio = np.divide(scores, fused, out=np.zeros_like(scores), where=defined)
-    return np.where(defined, feature_weight(ratio), previous).astype(np.float64)
+    return np.where(defined, _log_odds_weight(ratio, MAX_FEATURE_RATIO), previous).astype(
+        np.float64)

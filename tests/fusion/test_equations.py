@@ -198,3 +198,26 @@ def test_fusion_imports_no_simulator_or_perception():
         [sys.executable, "-c", code], capture_output=True, text=True, cwd=root, check=False
     )
     assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_state_machine_fast_paths_equal_the_public_functions_bit_for_bit():
+    """Algorithm 1 calls unchecked versions of eqs. (1), (2), (15); on finite inputs
+    (zero weights and -0.0 included) they give exactly the public functions' values."""
+    from fusion.equations import _update_finite_feature_weights, _weighted_sum_of_finite
+
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n, k = rng.integers(0, 6), rng.integers(1, 4)
+        scores = rng.uniform(-1, 1, (n, k))
+        scores[rng.random((n, k)) < 0.2] = -0.0
+        weights = rng.uniform(0, 2, k) * (rng.random(k) < 0.7)
+        fast, slow = _weighted_sum_of_finite(scores, weights), fuse_features(scores, weights)
+        assert np.asarray(fast).tobytes() == np.asarray(slow).tobytes()
+        robot_w = rng.uniform(0, 1, (n, k)) * (rng.random((n, k)) < 0.6)
+        fast, slow = _weighted_sum_of_finite(scores, robot_w), team_vote(scores, robot_w)
+        assert np.asarray(fast).tobytes() == np.asarray(slow).tobytes()
+        if n:
+            fused = np.where(rng.random(n) < 0.2, 0.0, fuse_features(scores, weights))
+            fast = _update_finite_feature_weights(scores, fused, weights)
+            slow = update_feature_weights(scores, fused, weights)
+            assert fast.tobytes() == slow.tobytes()
