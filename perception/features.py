@@ -42,6 +42,7 @@ H-S histogram:
 from __future__ import annotations
 
 import functools
+import math
 
 import cv2
 import numpy as np
@@ -176,57 +177,62 @@ def _check_image(image: object, name: str = "image") -> NDArray[np.uint8]:
     return image
 
 
-def _crop_bounds(boxes: ArrayLike, width: int, height: int) -> NDArray[np.intp]:
-    """Validated integer crop bounds ``(N, 4)`` as ``x0, y0, x1, y1`` (end exclusive)."""
+def _crop_bounds(boxes: ArrayLike, width: int, height: int) -> list[tuple[int, int, int, int]]:
+    """Validated integer crop bounds, one ``(x0, y0, x1, y1)`` per box (end exclusive).
+
+    Plain Python on the few boxes of a frame: numpy's per-call overhead is larger than
+    the arithmetic here (IEEE double either way, so the bounds are the same)."""
     arr = np.asarray(boxes, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 4:
         raise ValueError(f"boxes must have shape (N, 4) as (x, y, w, h), got shape {arr.shape}")
-    if arr.shape[0] == 0:
-        return np.zeros((0, 4), dtype=np.intp)
-    bad = ~(np.isfinite(arr).all(axis=1) & (arr[:, 2:].min(axis=1) > 0))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise ValueError(
-            f"boxes[{i}] = {tuple(arr[i].tolist())} is degenerate: "
-            "(x, y, w, h) must be finite with w > 0 and h > 0"
-        )
-    edges = np.concatenate((np.floor(arr[:, :2]), np.ceil(arr[:, :2] + arr[:, 2:])), axis=1)
-    np.maximum(edges, 0, out=edges)
-    np.minimum(edges, (width, height, width, height), out=edges)
-    bounds = edges.astype(np.intp)
-    empty = (bounds[:, 2] <= bounds[:, 0]) | (bounds[:, 3] <= bounds[:, 1])
-    if empty.any():
-        i = int(np.flatnonzero(empty)[0])
-        raise ValueError(
-            f"boxes[{i}] = {tuple(arr[i].tolist())} has no pixel inside the "
-            f"{width} x {height} image"
-        )
+    rows = arr.tolist()
+    for i, (x, y, w, h) in enumerate(rows):
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(w)
+                and math.isfinite(h) and w > 0 and h > 0):
+            raise ValueError(
+                f"boxes[{i}] = {(x, y, w, h)} is degenerate: "
+                "(x, y, w, h) must be finite with w > 0 and h > 0"
+            )
+    bounds = []
+    for i, (x, y, w, h) in enumerate(rows):
+        x0, y0 = min(max(math.floor(x), 0), width), min(max(math.floor(y), 0), height)
+        x1 = min(max(math.ceil(x + w), 0), width)
+        y1 = min(max(math.ceil(y + h), 0), height)
+        if x1 <= x0 or y1 <= y0:
+            raise ValueError(
+                f"boxes[{i}] = {(x, y, w, h)} has no pixel inside the "
+                f"{width} x {height} image"
+            )
+        bounds.append((x0, y0, x1, y1))
     return bounds
 
 
-def _hog_windows(bounds: NDArray[np.intp]) -> NDArray[np.intp]:
+def _hog_windows(bounds: list[tuple[int, int, int, int]]) -> list[tuple[int, int, int, int]]:
     """Windows of the HOG aspect ratio around the crops: the shorter side of each crop is
     widened (about its centre) so that the window has the aspect of ``HOG_WIN_SIZE``; the
-    object keeps its shape in the descriptor instead of being stretched to the window."""
+    object keeps its shape in the descriptor instead of being stretched to the window.
+    (``round`` is half-to-even, like ``np.round``.)"""
     aspect = HOG_WIN_SIZE[0] / HOG_WIN_SIZE[1]
-    w = (bounds[:, 2] - bounds[:, 0]).astype(np.float64)
-    h = (bounds[:, 3] - bounds[:, 1]).astype(np.float64)
-    cx = 0.5 * (bounds[:, 0] + bounds[:, 2])
-    cy = 0.5 * (bounds[:, 1] + bounds[:, 3])
-    ww = np.maximum(w, h * aspect)
-    hh = np.maximum(h, w / aspect)
-    out = np.stack([cx - ww / 2, cy - hh / 2, cx + ww / 2, cy + hh / 2], axis=1)
-    return np.round(out).astype(np.intp)
+    out = []
+    for x0, y0, x1, y1 in bounds:
+        w, h = float(x1 - x0), float(y1 - y0)
+        cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+        ww, hh = max(w, h * aspect), max(h, w / aspect)
+        out.append((round(cx - ww / 2), round(cy - hh / 2), round(cx + ww / 2),
+                    round(cy + hh / 2)))
+    return out
 
 
-def _hog_from_bounds(image: NDArray[np.uint8], bounds: NDArray[np.intp]) -> NDArray[np.float32]:
-    n = bounds.shape[0]
+def _hog_from_bounds(
+    image: NDArray[np.uint8], bounds: list[tuple[int, int, int, int]]
+) -> NDArray[np.float32]:
+    n = len(bounds)
     if n == 0:
         return np.zeros((0, HOG_DIM), dtype=np.float32)
     windows = _hog_windows(bounds)
     # Windows may reach past the image: read them from an edge-replicated copy.
-    pad = int(max(0, -windows[:, :2].min(), (windows[:, 2] - image.shape[1]).max(),
-                  (windows[:, 3] - image.shape[0]).max()))
+    height, width = image.shape[:2]
+    pad = max(0, max(max(-x0, -y0, x1 - width, y1 - height) for x0, y0, x1, y1 in windows))
     source = image if pad == 0 else cv2.copyMakeBorder(image, pad, pad, pad, pad,
                                                        cv2.BORDER_REPLICATE)
     win_w, win_h = HOG_WIN_SIZE
@@ -234,9 +240,9 @@ def _hog_from_bounds(image: NDArray[np.uint8], bounds: NDArray[np.intp]) -> NDAr
     tile_h = win_h + 2 * b
     strip = np.empty((n * tile_h, win_w + 2 * b, 3), dtype=np.uint8)
     resized = np.empty((win_h, win_w, 3), dtype=np.uint8)
-    for i, (x0, y0, x1, y1) in enumerate((windows + pad).tolist()):
+    for i, (x0, y0, x1, y1) in enumerate(windows):
         cv2.resize(
-            source[y0:y1, x0:x1],
+            source[y0 + pad : y1 + pad, x0 + pad : x1 + pad],
             HOG_WIN_SIZE,
             dst=resized,
             interpolation=_HOG_RESIZE_INTERPOLATION,
@@ -250,15 +256,17 @@ def _hog_from_bounds(image: NDArray[np.uint8], bounds: NDArray[np.intp]) -> NDAr
     return np.ascontiguousarray(descriptors, dtype=np.float32).reshape(n, HOG_DIM)
 
 
-def _hs_from_bounds(hsv: NDArray[np.uint8], bounds: NDArray[np.intp]) -> NDArray[np.float32]:
-    n = bounds.shape[0]
+def _hs_from_bounds(
+    hsv: NDArray[np.uint8], bounds: list[tuple[int, int, int, int]]
+) -> NDArray[np.float32]:
+    n = len(bounds)
     out = np.empty((n, HS_DIM), dtype=np.float32)
     bins = [HS_HUE_BINS, HS_SAT_BINS]
     ranges = [HS_HUE_RANGE[0], HS_HUE_RANGE[1], HS_SAT_RANGE[0], HS_SAT_RANGE[1]]
     if n == 0:
         return out
     bright = cv2.inRange(hsv, (0, 0, HS_MIN_VALUE), (255, 255, 255))  # 255 where kept
-    for i, (x0, y0, x1, y1) in enumerate(bounds.tolist()):
+    for i, (x0, y0, x1, y1) in enumerate(bounds):
         crop = hsv[y0:y1, x0:x1]
         hist = cv2.calcHist([crop], [0, 1], bright[y0:y1, x0:x1], bins, ranges)
         total = float(hist.sum())
