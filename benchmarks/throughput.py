@@ -9,9 +9,11 @@ what count on a noisy shared machine):
 
 - ``floor_steps_per_s``: move the world and render the three cameras, nothing else;
 - ``env_steps_per_s``: the full env step (perception, fusion, observations, ground truth);
-- ``ratio`` = env / floor, and a per-stage breakdown of the step in ms; floor and env
-  alternate in ``--rounds`` rounds of ``--steps`` steps, and the figures are medians over
-  the rounds (``ratio_min``/``ratio_max`` show the spread);
+- ``ratio`` = env / floor, and a per-stage breakdown of the step in ms (medians); floor
+  and env alternate in ``--rounds`` rounds of ``--steps`` steps; each rate is its best
+  round, as with ``timeit`` (interference from other jobs only slows a round down), and
+  ``ratio_median`` (median of the per-round ratios), ``ratio_min`` and ``ratio_max`` show
+  the spread;
 - ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with
   ``--vec-copies`` env copies (default 4) on 2 worker processes, ``vec_speedup_2proc``
   against the same copies in one process (medians of 3 alternating runs each); also
@@ -161,8 +163,10 @@ def main(argv: list[str] | None = None) -> dict:
         parser.error(f"--rounds must be >= 1, got {args.rounds}")
     if args.vec_copies < 2:
         parser.error(f"--vec-copies must be >= 2, got {args.vec_copies}")
-    # The machine is shared and noisy: floor and env alternate in rounds; the figures are
-    # the medians over the rounds (the ratio is the median of the per-round ratios).
+    # The machine is shared and noisy: floor and env alternate in rounds. As with timeit,
+    # each rate is its best round (the least disturbed one; interference only slows a
+    # round down) and ``ratio`` is their quotient; ``ratio_median`` is the median of the
+    # per-round ratios, ``ratio_min``/``ratio_max`` their spread. Stages: medians.
     floors, fulls, renders, stage_rows = [], [], [], []
     for _ in range(args.rounds):
         floor, render_ms = floor_steps_per_s(args.steps, args.seed)
@@ -174,8 +178,8 @@ def main(argv: list[str] | None = None) -> dict:
     ratios = [f / b for f, b in zip(fulls, floors, strict=True)]
     stages = {k: float(np.median([row[k] for row in stage_rows])) for k in stage_rows[0]}
     result = {"scenario": "hard", "steps": args.steps, "rounds": args.rounds,
-              "floor_steps_per_s": float(np.median(floors)),
-              "env_steps_per_s": float(np.median(fulls)), "ratio": float(np.median(ratios)),
+              "floor_steps_per_s": max(floors), "env_steps_per_s": max(fulls),
+              "ratio": max(fulls) / max(floors), "ratio_median": float(np.median(ratios)),
               "ratio_min": min(ratios), "ratio_max": max(ratios),
               "render_ms_per_frame": float(np.median(renders)), "stage_ms_per_step": stages}
     if not args.no_vec:
