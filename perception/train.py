@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m perception.train [--seed 0] [--scenes 300] [--views 10] [--out perception/models]
+    python -m perception.train [--seed 0] [--scenes 300] [--views 20] [--out perception/models]
 
 Renders the training set (scene seeds ``TRAIN_SCENE_BASE + i``), trains one linear SVM on
 HOG and one on the H-S histogram, calibrates them, reports accuracy on held-out scenes
@@ -55,7 +55,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of views, lights and folds")
     parser.add_argument("--scenes", type=int, default=300, help="training scenes (>= 2)")
-    parser.add_argument("--views", type=int, default=10, help="camera views per scene (>= 1)")
+    parser.add_argument("--views", type=int, default=20, help="camera views per scene (>= 1)")
     parser.add_argument("--validation-scenes", type=int, default=60, help="held-out scenes")
     parser.add_argument("--C", type=float, default=0.05, help="SVM regularisation (> 0)")
     parser.add_argument("--landmarks", type=int, default=300,
