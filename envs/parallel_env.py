@@ -22,7 +22,7 @@ from envs.scenarios import make_config, paper_layout
 from envs.world import NUM_ROBOTS, CameraFrame, World
 from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion, boxes_to_ground
 from perception.models import load_models
-from perception.pipeline import FrameMeasurement, RobotPerception
+from perception.pipeline import FrameMeasurement, RobotPerception, measure_team
 from perception.threads import set_blas_threads, set_opencv_threads
 
 # A team decision within this distance of the true target is "on the target".
@@ -229,8 +229,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         t0 = perf_counter()
         self._frames = [world.render(j) for j in range(NUM_ROBOTS)]
         t1 = perf_counter()
-        self._measurements = [p.measure(f.rgb)
-                              for p, f in zip(self._perception, self._frames, strict=True)]
+        self._measurements = measure_team(self._perception, [f.rgb for f in self._frames])
         t2 = perf_counter()
         robot_measurements = []
         for frame, m in zip(self._frames, self._measurements, strict=True):

@@ -62,6 +62,7 @@ __all__ = [
     "HS_SAT_BINS",
     "HS_SAT_RANGE",
     "extract_features",
+    "extract_features_many",
     "feature_parameters",
     "hog_features",
     "hs_histograms",
@@ -226,32 +227,46 @@ def _hog_windows(bounds: list[tuple[int, int, int, int]]) -> list[tuple[int, int
 def _hog_from_bounds(
     image: NDArray[np.uint8], bounds: list[tuple[int, int, int, int]]
 ) -> NDArray[np.float32]:
-    n = len(bounds)
+    return _hog_of_crops([(image, bounds)])
+
+
+def _hog_of_crops(
+    crops: list[tuple[NDArray[np.uint8], list[tuple[int, int, int, int]]]]
+) -> NDArray[np.float32]:
+    """HOG descriptors of the crops of one or more images, in order, with one ``compute``
+    call over one strip of tiles (the descriptors do not depend on the batch)."""
+    n = sum(len(bounds) for _, bounds in crops)
     if n == 0:
         return np.zeros((0, HOG_DIM), dtype=np.float32)
-    windows = _hog_windows(bounds)
-    # Windows may reach past the image: read them from an edge-replicated copy.
-    height, width = image.shape[:2]
-    pad = max(0, max(max(-x0, -y0, x1 - width, y1 - height) for x0, y0, x1, y1 in windows))
-    source = image if pad == 0 else cv2.copyMakeBorder(image, pad, pad, pad, pad,
-                                                       cv2.BORDER_REPLICATE)
     win_w, win_h = HOG_WIN_SIZE
     b = _TILE_BORDER
     tile_h = win_h + 2 * b
     strip = np.empty((n * tile_h, win_w + 2 * b, 3), dtype=np.uint8)
     resized = np.empty((win_h, win_w, 3), dtype=np.uint8)
-    for i, (x0, y0, x1, y1) in enumerate(windows):
-        cv2.resize(
-            source[y0 + pad : y1 + pad, x0 + pad : x1 + pad],
-            HOG_WIN_SIZE,
-            dst=resized,
-            interpolation=_HOG_RESIZE_INTERPOLATION,
-        )
-        # strip rows of one tile are contiguous, so OpenCV writes straight into the strip
-        cv2.copyMakeBorder(
-            resized, b, b, b, b, cv2.BORDER_REFLECT_101, dst=strip[i * tile_h : (i + 1) * tile_h]
-        )
-    locations = tuple((b, i * tile_h + b) for i in range(n))
+    i = 0
+    for image, bounds in crops:
+        if not bounds:
+            continue
+        windows = _hog_windows(bounds)
+        # Windows may reach past the image: read them from an edge-replicated copy.
+        height, width = image.shape[:2]
+        pad = max(0, max(max(-x0, -y0, x1 - width, y1 - height) for x0, y0, x1, y1 in windows))
+        source = image if pad == 0 else cv2.copyMakeBorder(image, pad, pad, pad, pad,
+                                                           cv2.BORDER_REPLICATE)
+        for x0, y0, x1, y1 in windows:
+            cv2.resize(
+                source[y0 + pad : y1 + pad, x0 + pad : x1 + pad],
+                HOG_WIN_SIZE,
+                dst=resized,
+                interpolation=_HOG_RESIZE_INTERPOLATION,
+            )
+            # strip rows of one tile are contiguous, so OpenCV writes straight into the strip
+            cv2.copyMakeBorder(
+                resized, b, b, b, b, cv2.BORDER_REFLECT_101,
+                dst=strip[i * tile_h : (i + 1) * tile_h]
+            )
+            i += 1
+    locations = tuple((b, k * tile_h + b) for k in range(n))
     descriptors = _hog_descriptor().compute(strip, HOG_BLOCK_STRIDE, (0, 0), locations)
     return np.ascontiguousarray(descriptors, dtype=np.float32).reshape(n, HOG_DIM)
 
@@ -337,10 +352,37 @@ def extract_features(
     Raises:
         ValueError: bad ``image`` or a degenerate box in ``boxes``.
     """
-    image = _check_image(image)
-    bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
-    if hsv is None:
-        hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-    elif _check_image(hsv, "hsv").shape != image.shape:
-        raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
-    return _hog_from_bounds(image, bounds), _hs_from_bounds(hsv, bounds)
+    return extract_features_many([image], [boxes], [hsv])
+
+
+def extract_features_many(
+    images: list[NDArray[np.uint8]],
+    boxes: list[ArrayLike],
+    hsvs: list[NDArray[np.uint8] | None] | None = None,
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """``extract_features`` of several images at once (e.g. the robots' frames of one
+    step): the rows of every image's boxes, in order, as one array per feature. The HOG
+    descriptors of all crops come from one ``compute`` call; each row equals what
+    ``extract_features`` gives for its image alone.
+
+    Raises:
+        ValueError: lists of different lengths, or as ``extract_features`` (the message
+            names the image's index).
+    """
+    hsvs = [None] * len(images) if hsvs is None else hsvs
+    if not len(images) == len(boxes) == len(hsvs):
+        raise ValueError(f"images, boxes and hsvs must have the same length, got "
+                         f"{len(images)}, {len(boxes)} and {len(hsvs)}")
+    crops, hs_rows = [], []
+    for k, (image, image_boxes, hsv) in enumerate(zip(images, boxes, hsvs, strict=True)):
+        image = _check_image(image, "image" if len(images) == 1 else f"images[{k}]")
+        bounds = _crop_bounds(image_boxes, image.shape[1], image.shape[0])
+        if hsv is None:
+            hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+        elif _check_image(hsv, "hsv").shape != image.shape:
+            raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
+        crops.append((image, bounds))
+        hs_rows.append(_hs_from_bounds(hsv, bounds))
+    hs = hs_rows[0] if len(hs_rows) == 1 else np.concatenate(hs_rows) if hs_rows \
+        else np.zeros((0, HS_DIM), np.float32)
+    return _hog_of_crops(crops), hs

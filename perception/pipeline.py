@@ -8,6 +8,7 @@ image.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from time import perf_counter
 
@@ -15,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.classifier import LinearScoreModel
-from perception.features import extract_features
+from perception.features import extract_features, extract_features_many
 from perception.kcf import MIN_BOX_SIZE_PX, KCFConfig, KCFTracker
 from perception.models import load_models
 from perception.proposals import ProposalConfig, ProposalExtractor
@@ -115,6 +116,11 @@ class RobotPerception:
 
     def measure(self, image: NDArray[np.uint8]) -> FrameMeasurement:
         """Perceive one frame (updates the tracker when tracking)."""
+        return measure_team([self], [image])[0]
+
+    def _propose(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], int | None, float]:
+        """Candidate boxes of one frame (proposals, plus the tracker's box while tracking),
+        the tracked box's row and the tracking confidence."""
         t0 = perf_counter()
         boxes = self.proposals(image)
         t1 = perf_counter()
@@ -133,5 +139,50 @@ class RobotPerception:
                     boxes = boxes[box_iou(boxes, clipped) < DUPLICATE_IOU]
                 boxes = np.vstack([boxes, clipped[None, :]])
                 tracked_index = len(boxes) - 1
-        scores = self.score(image, boxes, self.proposals.last_hsv)
-        return FrameMeasurement(boxes, scores, tracked_index, float(confidence))
+        return boxes, tracked_index, float(confidence)
+
+
+def measure_team(
+    perceptions: Sequence[RobotPerception], images: Sequence[NDArray[np.uint8]]
+) -> list[FrameMeasurement]:
+    """``RobotPerception.measure`` for several robots' frames of one step, robot ``j``'s
+    frame ``images[j]``. Proposals and trackers run per robot; the features of all robots'
+    boxes are then extracted in one batch and scored with one matrix product per feature
+    (the models' per-call cost is paid once per step, not once per robot). Every robot's
+    scores are those of its own boxes; all perceptions must share the same models.
+
+    Raises:
+        ValueError: different numbers of perceptions and images, or perceptions with
+            different models.
+    """
+    if len(perceptions) != len(images):
+        raise ValueError(f"one image per perception is needed, got {len(perceptions)} "
+                         f"perceptions and {len(images)} images")
+    if not perceptions:
+        return []
+    first = perceptions[0]
+    for j, p in enumerate(perceptions):
+        if p.hog_model is not first.hog_model or p.hs_model is not first.hs_model:
+            raise ValueError(f"perceptions[{j}] has other models than perceptions[0]; "
+                             "measure_team scores every robot with the same models")
+    proposed = [p._propose(image) for p, image in zip(perceptions, images, strict=True)]
+    boxes = [b for b, _, _ in proposed]
+    counts = [len(b) for b in boxes]
+    total = sum(counts)
+    if total:
+        t0 = perf_counter()
+        hog, hs = extract_features_many(list(images), boxes,
+                                        [p.proposals.last_hsv for p in perceptions])
+        t1 = perf_counter()
+        scores = np.column_stack([first.hog_model.score(hog), first.hs_model.score(hs)])
+        t2 = perf_counter()
+        for p, n in zip(perceptions, counts, strict=True):  # time shared by box count
+            p.stage_seconds["features"] += (t1 - t0) * n / total
+            p.stage_seconds["scoring"] += (t2 - t1) * n / total
+    else:
+        scores = np.zeros((0, 2))
+    out, start = [], 0
+    for (b, tracked_index, confidence), n in zip(proposed, counts, strict=True):
+        out.append(FrameMeasurement(b, scores[start:start + n], tracked_index, confidence))
+        start += n
+    return out

@@ -214,3 +214,24 @@ def test_extract_features_reuses_a_given_hsv_image() -> None:
     np.testing.assert_array_equal(hs_a, hs_b)
     with pytest.raises(ValueError, match="hsv must have the image's shape"):
         extract_features(image, BOXES, hsv[:10])
+
+
+def test_several_images_in_one_batch_equal_each_image_alone() -> None:
+    from perception.features import extract_features_many
+
+    images = [_textured_image(s) for s in (1, 2, 3)]
+    rng = np.random.default_rng(5)
+    boxes = [np.column_stack([rng.uniform(-10, 60, n), rng.uniform(0, 40, n),
+                              rng.uniform(3, 50, n), rng.uniform(3, 40, n)])
+             for n in (3, 0, 5)]
+    hog, hs = extract_features_many(images, boxes)
+    alone = [extract_features(im, b) for im, b in zip(images, boxes, strict=True)]
+    assert hog.tobytes() == np.concatenate([a[0] for a in alone]).tobytes()
+    assert hs.tobytes() == np.concatenate([a[1] for a in alone]).tobytes()
+    assert hog.shape == (8, HOG_DIM) and hs.shape == (8, HS_DIM)
+    empty = extract_features_many(images[:1], [np.zeros((0, 4))])
+    assert empty[0].shape == (0, HOG_DIM) and empty[1].shape == (0, HS_DIM)
+    with pytest.raises(ValueError, match="same length"):
+        extract_features_many(images, boxes[:2])
+    with pytest.raises(ValueError, match=r"images\[1\]"):
+        extract_features_many([images[0], images[1][..., 0]], boxes[:2])

@@ -151,3 +151,29 @@ def test_matches_a_plain_reference_on_noisy_blob_images(cfg):
         for image in (img, noisy.astype(np.uint8)):
             np.testing.assert_array_equal(ProposalExtractor(cfg)(image),
                                           _reference_proposals(image, cfg))
+
+
+def test_team_measurement_equals_each_robot_alone():
+    from perception.pipeline import measure_team
+
+    models = _random_models()
+    scenes = [_scene(), np.ascontiguousarray(_scene()[:, ::-1]),
+              np.full((96, 128, 3), 128, np.uint8)]
+    team = [RobotPerception(models) for _ in scenes]
+    alone = [RobotPerception(models) for _ in scenes]
+    for group in (team, alone):
+        group[0].start_tracking(scenes[0], np.array([40.0, 40.0, 20.0, 12.0]))
+    for _ in range(3):
+        together = measure_team(team, scenes)
+        for p, img, m in zip(alone, scenes, together, strict=True):
+            single = p.measure(img)
+            np.testing.assert_array_equal(m.boxes, single.boxes)
+            assert (m.tracked_index, m.tracking_confidence) == (
+                single.tracked_index, single.tracking_confidence)
+            # one matrix product for all robots: equal up to float32 rounding
+            np.testing.assert_allclose(m.scores, single.scores, atol=1e-5)
+    assert together[0].tracked_index is not None and len(together[2].boxes) == 0
+    with pytest.raises(ValueError, match="one image per perception"):
+        measure_team(team, scenes[:2])
+    with pytest.raises(ValueError, match="other models"):
+        measure_team([team[0], RobotPerception(_random_models())], scenes[:2])
