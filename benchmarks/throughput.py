@@ -24,7 +24,8 @@ what count on a noisy shared machine):
   ``vec_agent_steps_per_s``.
 
 ``--scaling`` adds how the step cost grows with the camera resolution (64x48 to 320x240)
-and with the number of look-alikes (the table in ``benchmarks/README.md``).
+and with the number of look-alikes (the table in ``benchmarks/README.md``; each row is the
+best of 3 alternating rounds of ``--steps / 3`` steps).
 """
 
 from __future__ import annotations
@@ -125,11 +126,21 @@ def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int, n_workers: int
     return 2 * n_steps * vec.num_envs / total
 
 
-def scaling(steps: int, seed: int) -> dict[str, list[dict]]:
+def _best_of(rounds: int, steps: int, seed: int, **overrides) -> tuple[float, float, float]:
+    """Best floor and env rates of ``rounds`` alternating rounds, and the median render ms."""
+    floors, fulls, renders = [], [], []
+    for _ in range(rounds):
+        floor, render_ms = floor_steps_per_s(steps, seed, **overrides)
+        floors.append(floor)
+        renders.append(render_ms)
+        fulls.append(env_steps_per_s(steps, seed, **overrides)[0])
+    return max(floors), max(fulls), float(np.median(renders))
+
+
+def scaling(steps: int, seed: int, rounds: int = 3) -> dict[str, list[dict]]:
     rows_res = []
     for w, h in ((64, 48), (128, 96), (192, 144), (256, 192), (320, 240)):
-        floor, render_ms = floor_steps_per_s(steps, seed, image_width=w, image_height=h)
-        full, _ = env_steps_per_s(steps, seed, image_width=w, image_height=h)
+        floor, full, render_ms = _best_of(rounds, steps, seed, image_width=w, image_height=h)
         rows_res.append({"resolution": f"{w}x{h}", "render_ms_per_frame": render_ms,
                          "floor_steps_per_s": floor, "env_steps_per_s": full,
                          "ratio": full / floor})
@@ -137,8 +148,7 @@ def scaling(steps: int, seed: int) -> dict[str, list[dict]]:
     for n in (0, 1, 2, 3, 4):
         counts = dict(num_shape_twins=n, num_colour_twins=n, num_near_twins=n,
                       num_moving_lookalikes=min(n, 3))
-        floor, render_ms = floor_steps_per_s(steps, seed, **counts)
-        full, _ = env_steps_per_s(steps, seed, **counts)
+        floor, full, render_ms = _best_of(rounds, steps, seed, **counts)
         rows_look.append({"lookalikes": 3 * n, "render_ms_per_frame": render_ms,
                           "floor_steps_per_s": floor, "env_steps_per_s": full,
                           "ratio": full / floor})
