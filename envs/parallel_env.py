@@ -47,6 +47,7 @@ def candidate_points(boxes: np.ndarray, camera_model, pose) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         return near + OBJECT_HALF_DEPTH_M * direction / dist
 
+
 def _ids_present(seg: np.ndarray) -> list[int]:
     """The distinct non-negative ids of a segmentation mask, ascending."""
     top = int(seg.max())
@@ -56,7 +57,8 @@ def _ids_present(seg: np.ndarray) -> list[int]:
         small = seg.astype(np.uint8)  # -1 (no body) becomes 255, which is not counted
         counts = cv2.calcHist([small], [0], None, [top + 1], [0, top + 1]).ravel()
     else:
-        counts = np.bincount(seg.ravel()[seg.ravel() >= 0], minlength=top + 1)
+        flat = seg.ravel()
+        counts = np.bincount(flat[flat >= 0], minlength=top + 1)
     return np.flatnonzero(counts).tolist()
 
 

@@ -224,12 +224,6 @@ def _hog_windows(bounds: list[tuple[int, int, int, int]]) -> list[tuple[int, int
     return out
 
 
-def _hog_from_bounds(
-    image: NDArray[np.uint8], bounds: list[tuple[int, int, int, int]]
-) -> NDArray[np.float32]:
-    return _hog_of_crops([(image, bounds)])
-
-
 def _hog_of_crops(
     crops: list[tuple[NDArray[np.uint8], list[tuple[int, int, int, int]]]]
 ) -> NDArray[np.float32]:
@@ -307,7 +301,7 @@ def hog_features(image: NDArray[np.uint8], boxes: ArrayLike) -> NDArray[np.float
     """
     image = _check_image(image)
     bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
-    return _hog_from_bounds(image, bounds)
+    return _hog_of_crops([(image, bounds)])
 
 
 def hs_histograms(
@@ -383,6 +377,5 @@ def extract_features_many(
             raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
         crops.append((image, bounds))
         hs_rows.append(_hs_from_bounds(hsv, bounds))
-    hs = hs_rows[0] if len(hs_rows) == 1 else np.concatenate(hs_rows) if hs_rows \
-        else np.zeros((0, HS_DIM), np.float32)
+    hs = np.concatenate(hs_rows) if hs_rows else np.zeros((0, HS_DIM), np.float32)
     return _hog_of_crops(crops), hs

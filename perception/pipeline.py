@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.classifier import LinearScoreModel
-from perception.features import extract_features, extract_features_many
+from perception.features import extract_features_many
 from perception.kcf import MIN_BOX_SIZE_PX, KCFConfig, KCFTracker
 from perception.models import load_models
 from perception.proposals import ProposalConfig, ProposalExtractor
@@ -103,16 +103,7 @@ class RobotPerception:
         self, image: NDArray[np.uint8], boxes: NDArray[np.float64], hsv: NDArray[np.uint8]
     ) -> NDArray[np.float64]:
         """(N, 2) signed scores of ``boxes``: one batched matrix product per feature."""
-        if len(boxes) == 0:
-            return np.zeros((0, 2))
-        t0 = perf_counter()
-        hog, hs = extract_features(image, boxes, hsv)
-        t1 = perf_counter()
-        scores = np.column_stack([self.hog_model.score(hog), self.hs_model.score(hs)])
-        t2 = perf_counter()
-        self.stage_seconds["features"] += t1 - t0
-        self.stage_seconds["scoring"] += t2 - t1
-        return scores
+        return _score_boxes([self], [image], [boxes], [hsv])
 
     def measure(self, image: NDArray[np.uint8]) -> FrameMeasurement:
         """Perceive one frame (updates the tracker when tracking)."""
@@ -168,21 +159,34 @@ def measure_team(
     proposed = [p._propose(image) for p, image in zip(perceptions, images, strict=True)]
     boxes = [b for b, _, _ in proposed]
     counts = [len(b) for b in boxes]
-    total = sum(counts)
-    if total:
-        t0 = perf_counter()
-        hog, hs = extract_features_many(list(images), boxes,
-                                        [p.proposals.last_hsv for p in perceptions])
-        t1 = perf_counter()
-        scores = np.column_stack([first.hog_model.score(hog), first.hs_model.score(hs)])
-        t2 = perf_counter()
-        for p, n in zip(perceptions, counts, strict=True):  # time shared by box count
-            p.stage_seconds["features"] += (t1 - t0) * n / total
-            p.stage_seconds["scoring"] += (t2 - t1) * n / total
-    else:
-        scores = np.zeros((0, 2))
+    scores = _score_boxes(perceptions, images, boxes, [p.proposals.last_hsv for p in perceptions])
     out, start = [], 0
     for (b, tracked_index, confidence), n in zip(proposed, counts, strict=True):
         out.append(FrameMeasurement(b, scores[start:start + n], tracked_index, confidence))
         start += n
     return out
+
+
+def _score_boxes(
+    perceptions: Sequence[RobotPerception],
+    images: Sequence[NDArray[np.uint8]],
+    boxes: Sequence[NDArray[np.float64]],
+    hsvs: Sequence[NDArray[np.uint8] | None],
+) -> NDArray[np.float64]:
+    """(sum of N_j, 2) scores of every image's boxes, in order: the features of all boxes in
+    one batch, one matrix product per feature with the first perception's models; the time
+    is shared between the perceptions by box count."""
+    counts = [len(b) for b in boxes]
+    total = sum(counts)
+    if total == 0:
+        return np.zeros((0, 2))
+    first = perceptions[0]
+    t0 = perf_counter()
+    hog, hs = extract_features_many(list(images), list(boxes), list(hsvs))
+    t1 = perf_counter()
+    scores = np.column_stack([first.hog_model.score(hog), first.hs_model.score(hs)])
+    t2 = perf_counter()
+    for p, n in zip(perceptions, counts, strict=True):
+        p.stage_seconds["features"] += (t1 - t0) * n / total
+        p.stage_seconds["scoring"] += (t2 - t1) * n / total
+    return scores

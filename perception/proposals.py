@@ -78,8 +78,8 @@ class ProposalExtractor:
         # Hue -> sector, sectors centred on hue 0 (red wraps around 0/180).
         bins = self.config.hue_bins
         hue = np.arange(256)
-        self._sector_lut = ((((hue + 90 // bins) % 180) * bins) // 180).astype(np.uint8)
-        self._sector_lut1 = self._sector_lut + 1  # 0 is left for the background
+        # (1 + sector: 0 is left for the background)
+        self._sector_lut = (1 + (((hue + 90 // bins) % 180) * bins) // 180).astype(np.uint8)
         self.last_hsv: NDArray[np.uint8] | None = None
         # An 8-bit pixel with every channel >= L has saturation
         # 255 (max - min) / max <= 255 (255 - L) / L; when min_saturation is above that (by
@@ -113,7 +113,7 @@ class ProposalExtractor:
             sky = cv2.inRange(image, (cfg.sky_level,) * 3, (255, 255, 255))
             cv2.bitwise_and(fg, cv2.bitwise_not(sky), dst=fg)
         # 1 + hue sector where foreground, 0 elsewhere (fg is 0 or 255).
-        labels = cv2.bitwise_and(cv2.LUT(cv2.extractChannel(hsv, 0), self._sector_lut1), fg)
+        labels = cv2.bitwise_and(cv2.LUT(cv2.extractChannel(hsv, 0), self._sector_lut), fg)
         counts = cv2.calcHist([labels], [0], None, [cfg.hue_bins + 1],
                               [0, cfg.hue_bins + 1]).ravel()[1:]
         pad = cfg.close_px  # the closing never reaches this far past the sector's pixels

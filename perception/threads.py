@@ -19,14 +19,18 @@ import cv2
 from threadpoolctl import threadpool_limits
 
 
+def _check_threads(threads: object) -> None:
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
+        raise ValueError(f"threads must be an integer >= 0, got {threads!r}")
+
+
 def set_blas_threads(threads: int) -> None:
     """Use ``threads`` BLAS threads in this process from now on; 0 leaves them as they are.
 
     Raises:
         ValueError: ``threads`` is not an integer >= 0.
     """
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
-        raise ValueError(f"threads must be an integer >= 0, got {threads!r}")
+    _check_threads(threads)
     if threads:
         threadpool_limits(limits=threads, user_api="blas")
 
@@ -37,7 +41,6 @@ def set_opencv_threads(threads: int) -> None:
     Raises:
         ValueError: ``threads`` is not an integer >= 0.
     """
-    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 0:
-        raise ValueError(f"threads must be an integer >= 0, got {threads!r}")
+    _check_threads(threads)
     if threads:
         cv2.setNumThreads(threads)
