@@ -53,7 +53,12 @@ def _ids_present(seg: np.ndarray) -> list[int]:
     top = int(seg.max())
     if top < 0:
         return []
-    if top < 255:  # a 256-bin histogram of a uint8 copy is several times faster
+    if top < 63:
+        # One bit per id (bit id + 1; bit 0 is "no body"), OR-ed over the image: no
+        # histogram, whose repeated increments of the same few bins serialise.
+        bits = int(np.bitwise_or.reduce(np.left_shift(1, seg + 1, dtype=np.int64), axis=None))
+        return [i for i in range(top + 1) if bits >> (i + 1) & 1]
+    if top < 255:  # a 256-bin histogram of a uint8 copy is several times faster than bincount
         small = seg.astype(np.uint8)  # -1 (no body) becomes 255, which is not counted
         counts = cv2.calcHist([small], [0], None, [top + 1], [0, top + 1]).ravel()
     else:

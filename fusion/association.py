@@ -114,6 +114,7 @@ class CameraPose:
     yaw_rad: float
     pitch_deg: float
     _basis: FloatArray = field(init=False, repr=False, compare=False)
+    _eye: FloatArray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         eye = np.asarray(self.eye_xyz, dtype=np.float64)
@@ -133,11 +134,14 @@ class CameraPose:
         basis = np.array([[sy, -cy, 0.0], [cy * sp, sy * sp, cp], [cy * cp, sy * cp, -sp]])
         basis.setflags(write=False)
         object.__setattr__(self, "_basis", basis)
+        eye = np.array(self.eye_xyz, dtype=np.float64)
+        eye.setflags(write=False)
+        object.__setattr__(self, "_eye", eye)
 
     @property
     def eye(self) -> FloatArray:
-        """Camera centre as a (3,) array."""
-        return np.array(self.eye_xyz, dtype=np.float64)
+        """Camera centre as a read-only (3,) array."""
+        return self._eye
 
     @property
     def basis(self) -> FloatArray:
@@ -201,15 +205,13 @@ def pixels_to_ground(
     right, up, forward = pose.basis
     a = (pixels[:, 0] - cx) / f
     b = (pixels[:, 1] - cy) / f
-    rays = forward[None, :] + a[:, None] * right[None, :] - b[:, None] * up[None, :]
+    rays = forward + a[:, None] * right - b[:, None] * up
     eye = pose.eye
-    out = np.full((pixels.shape[0], 2), np.nan)
     dz = rays[:, 2]
-    hits = np.isfinite(dz) & (np.abs(dz) > _PARALLEL_EPS)
-    t = np.full(pixels.shape[0], np.nan)
-    t[hits] = (ground_z - eye[2]) / dz[hits]
-    hits &= t > 0.0
-    out[hits] = eye[None, :2] + t[hits, None] * rays[hits, :2]
+    meets = (np.abs(dz) > _PARALLEL_EPS) & np.isfinite(dz)
+    t = np.divide(ground_z - eye[2], dz, out=np.full_like(dz, np.nan), where=meets)
+    out = eye[:2] + t[:, None] * rays[:, :2]
+    out[~(meets & (t > 0.0))] = np.nan  # rows that miss the plane ahead of the camera
     return out
 
 

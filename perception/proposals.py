@@ -114,12 +114,14 @@ class ProposalExtractor:
             cv2.bitwise_and(fg, cv2.bitwise_not(sky), dst=fg)
         # 1 + hue sector where foreground, 0 elsewhere (fg is 0 or 255).
         labels = cv2.bitwise_and(cv2.LUT(cv2.extractChannel(hsv, 0), self._sector_lut), fg)
-        counts = cv2.calcHist([labels], [0], None, [cfg.hue_bins + 1],
-                              [0, cfg.hue_bins + 1]).ravel()[1:]
         pad = cfg.close_px  # the closing never reaches this far past the sector's pixels
-        found = []
-        for b in np.flatnonzero(counts >= cfg.min_area_px).tolist():
+        found, origins = [], []
+        for b in range(cfg.hue_bins):
+            # (a compare and a count per sector cost less than one histogram of the
+            # mostly-zero label image, and the sector's mask is needed anyway)
             mask = cv2.compare(labels, b + 1, cv2.CMP_EQ)
+            if cv2.countNonZero(mask) < cfg.min_area_px:
+                continue
             # Work on the sector's bounding rectangle plus a margin: the closing and the
             # components are the same as on the whole image, at a fraction of the cost.
             rx, ry, rw, rh = cv2.boundingRect(mask)
@@ -129,16 +131,17 @@ class ProposalExtractor:
             x1, y1 = min(rx + rw + pad, w), min(ry + rh + pad, h)
             roi = cv2.morphologyEx(mask[y0:y1, x0:x1], cv2.MORPH_CLOSE, self._kernel)
             _, _, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
-            stats = stats[1:]
-            keep = (stats[:, 4] >= cfg.min_area_px) & (
-                np.minimum(stats[:, 2], stats[:, 3]) >= cfg.min_side_px)
-            stats = stats[keep]
-            stats[:, 0] += x0
-            stats[:, 1] += y0
-            found.append(stats)
+            found.append(stats[1:])
+            origins.append((x0, y0, len(stats) - 1))
         if not found:
             return np.zeros((0, 4))
+        # every sector's components at once: back to image coordinates, then the size test
         arr = np.concatenate(found).astype(np.float64)
+        x0s, y0s, sizes = zip(*origins, strict=True)
+        arr[:, 0] += np.repeat(x0s, sizes)
+        arr[:, 1] += np.repeat(y0s, sizes)
+        arr = arr[(arr[:, 4] >= cfg.min_area_px)
+                  & (np.minimum(arr[:, 2], arr[:, 3]) >= cfg.min_side_px)]
         if len(arr) == 0:
             return np.zeros((0, 4))
         arr = arr[np.argsort(-arr[:, 4], kind="stable")][: cfg.max_boxes]

@@ -127,15 +127,20 @@ def test_occluder_between_robot_and_target_drops_visible_fraction():
         w.close()
 
 
-def test_ids_present_matches_numpy_unique_on_both_paths():
+def test_ids_present_matches_numpy_unique_on_every_path():
     from envs.parallel_env import _ids_present
 
     rng = np.random.default_rng(3)
-    for top in (0, 7, 254, 255, 300, 1000):
-        seg = rng.integers(-1, top + 1, (24, 32)).astype(np.int32)
-        seg[0, 0] = -1
-        expected = [int(i) for i in np.unique(seg) if i >= 0]
-        assert _ids_present(seg) == expected
+    # bit mask (top < 63), uint8 histogram (top < 255), bincount
+    for top in (0, 7, 61, 62, 63, 64, 254, 255, 300, 1000):
+        for sparse in (False, True):
+            seg = rng.integers(-1, top + 1, (24, 32)).astype(np.int32)
+            if sparse:  # a few ids only, one of them the top one
+                seg[rng.random(seg.shape) < 0.9] = -1
+                seg[3, 5] = top
+            seg[0, 0] = -1
+            expected = [int(i) for i in np.unique(seg) if i >= 0]
+            assert _ids_present(seg) == expected, (top, sparse)
     assert _ids_present(np.full((4, 4), -1, np.int32)) == []
 
 
