@@ -132,6 +132,12 @@ class EnvConfig:
     # projection of a box 3 m away is uncertain by about 0.3 m per pixel.
     association_radius_m: float = 1.0
     gate_radius_m: float = 1.5
+    # A failed tracking step searches the same frame at once (FusionConfig.research_on_loss;
+    # False is the paper's Algorithm 1, which searches from the next frame).
+    research_on_loss: bool = True
+    # While tracking, a proposal on the tracked object (IoU >= perception.pipeline.
+    # REANCHOR_IOU with the KCF box) replaces the KCF box and restarts the tracker on it.
+    reanchor_tracker: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str):
@@ -183,6 +189,10 @@ class EnvConfig:
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)
         _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)
+        for name in ("research_on_loss", "reanchor_tracker"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool (True or False), got "
+                                 f"{getattr(self, name)!r}")
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

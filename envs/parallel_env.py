@@ -22,7 +22,7 @@ from envs.scenarios import make_config, paper_layout
 from envs.world import NUM_ROBOTS, CameraFrame, World
 from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion, boxes_to_ground
 from perception.models import load_models
-from perception.pipeline import FrameMeasurement, RobotPerception, measure_team
+from perception.pipeline import REANCHOR_IOU, FrameMeasurement, RobotPerception, measure_team
 from perception.threads import set_blas_threads, set_opencv_threads
 
 # A team decision within this distance of the true target is "on the target".
@@ -108,11 +108,14 @@ class MultiRobotTrackingEnv(ParallelEnv):
         set_opencv_threads(self.config.opencv_threads)
         models = load_models(self.config.model_dir)  # before the world: no leak on error
         self._world = World(self.config)
-        self._perception = [RobotPerception(models) for _ in range(NUM_ROBOTS)]
         cfg = self.config
+        reanchor = REANCHOR_IOU if cfg.reanchor_tracker else None
+        self._perception = [RobotPerception(models, reanchor_iou=reanchor)
+                            for _ in range(NUM_ROBOTS)]
         self._fusion = TeamFusion(FusionConfig(
             mode=cfg.fusion_mode, sigma=cfg.sigma, association_radius_m=cfg.association_radius_m,
-            gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2))
+            gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2,
+            research_on_loss=cfg.research_on_loss))
         self._measurements: list[FrameMeasurement] = []
         self._stage_seconds = dict.fromkeys(
             ("render", "perception", "fusion", "tracker_control", "ground_truth"), 0.0)

@@ -127,6 +127,9 @@ class FusionConfig:
         single_robot: The robot allowed in Omega in ``single`` mode, in [0, num_robots).
         num_robots: Number of robots J, >= 1.
         num_features: Number of features K, >= 1 (>= 2 for ``hog`` / ``hs``).
+        research_on_loss: When a tracking step fails (no region in the gate, or
+            ``V < sigma``), run the searching step on the same frame at once instead of
+            leaving the frame without a decision (the paper searches from the next frame).
     """
 
     mode: str = "adaptive"
@@ -138,6 +141,7 @@ class FusionConfig:
     single_robot: int = 0
     num_robots: int = 3
     num_features: int = 2
+    research_on_loss: bool = False
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -150,6 +154,8 @@ class FusionConfig:
             value = getattr(self, name)
             if not _is_real(value) or not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be a finite number > 0 (metres), got {value!r}")
+        if not isinstance(self.research_on_loss, (bool, np.bool_)):
+            raise ValueError(f"research_on_loss must be a bool, got {self.research_on_loss!r}")
         if not _is_int(self.num_robots) or self.num_robots < 1:
             raise ValueError(f"num_robots must be an integer >= 1, got {self.num_robots!r}")
         min_features = 2 if self.mode in ("hog", "hs") else 1
@@ -419,7 +425,12 @@ class TeamFusion:
         )
         if self._flag == 0:
             return self._search(items, regions)
-        return self._track(items, regions)
+        out = self._track(items, regions)
+        if not out.decision and self._config.research_on_loss:
+            # The track failed (flag is back to 0): search the same frame at once instead
+            # of leaving it without a decision until the next one.
+            return self._search(items, regions)
+        return out
 
     def _output(
         self,

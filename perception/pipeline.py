@@ -40,6 +40,8 @@ class FrameMeasurement:
 
 
 DUPLICATE_IOU = 0.2
+# Default of ``RobotPerception(reanchor_iou=...)``.
+REANCHOR_IOU = 0.5
 
 
 def box_iou(boxes: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -63,14 +65,33 @@ def clip_box(box: NDArray[np.float64], width: int, height: int,
 
 
 class RobotPerception:
-    """Per-robot perception state (the tracker) around shared, read-only models."""
+    """Per-robot perception state (the tracker) around shared, read-only models.
+
+    Args:
+        models: ``(hog, hs)`` score models; the shipped ones if None.
+        proposal_config: settings of the candidate regions.
+        kcf_config: settings of the KCF tracker.
+        reanchor_iou: while tracking, a proposal whose IoU with the KCF box is at least
+            this replaces that box as the tracked candidate and the tracker is restarted on
+            it (tracking by detection: the proposal follows the object's extent, the KCF
+            box keeps its first aspect ratio and drifts in scale); the confidence ``T_j``
+            of the frame is still the KCF update's. None keeps the KCF box always.
+    """
 
     def __init__(
         self,
         models: tuple[LinearScoreModel, LinearScoreModel] | None = None,
         proposal_config: ProposalConfig | None = None,
         kcf_config: KCFConfig | None = None,
+        reanchor_iou: float | None = REANCHOR_IOU,
     ) -> None:
+        if reanchor_iou is not None and (
+            isinstance(reanchor_iou, bool) or not isinstance(reanchor_iou, (int, float))
+            or not 0.0 < reanchor_iou <= 1.0
+        ):
+            raise ValueError(f"reanchor_iou must be None or a number in (0, 1], got "
+                             f"{reanchor_iou!r}")
+        self.reanchor_iou = reanchor_iou
         self.hog_model, self.hs_model = models if models is not None else load_models()
         self.proposals = ProposalExtractor(proposal_config)
         self.tracker = KCFTracker(kcf_config)
@@ -120,16 +141,26 @@ class RobotPerception:
         confidence = 0.0
         if self._tracking:
             tbox, confidence = self.tracker.update(image)
-            self.stage_seconds["kcf"] += perf_counter() - t1
             clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
                                image.shape[0])
             if clipped is not None:
                 # The tracked box stands for its object: drop proposals of the same object,
                 # so that each object gives one candidate per robot.
+                tracked = clipped
                 if len(boxes):
-                    boxes = boxes[box_iou(boxes, clipped) < DUPLICATE_IOU]
-                boxes = np.vstack([boxes, clipped[None, :]])
+                    overlap = box_iou(boxes, clipped)
+                    best = int(np.argmax(overlap))
+                    if self.reanchor_iou is not None and overlap[best] >= self.reanchor_iou:
+                        # Re-anchor: the proposal on the tracked object fits it better than
+                        # the KCF box (fixed aspect, drifting scale), so it stands for the
+                        # object and the tracker restarts on it. T_j stays this frame's KCF
+                        # confidence. (Proposals are >= min_side_px >= MIN_BOX_SIZE_PX.)
+                        tracked = boxes[best]
+                        self.tracker.init(image, tuple(float(v) for v in tracked))
+                    boxes = boxes[overlap < DUPLICATE_IOU]
+                boxes = np.vstack([boxes, tracked[None, :]])
                 tracked_index = len(boxes) - 1
+            self.stage_seconds["kcf"] += perf_counter() - t1
         return boxes, tracked_index, float(confidence)
 
 

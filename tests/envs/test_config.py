@@ -36,6 +36,8 @@ def test_overrides_apply():
     (dict(num_boxes=-1), "num_boxes"),
     (dict(num_moving_lookalikes=2), "num_moving_lookalikes"),
     (dict(reward_mode="score"), "reward_mode"),
+    (dict(research_on_loss=1), "research_on_loss"),
+    (dict(reanchor_tracker="yes"), "reanchor_tracker"),
     (dict(light_mode="disco"), "light_mode"),
     (dict(camera_mount_forward_m=0.1), "camera_mount_forward_m"),
     (dict(max_cycles=2.5), "max_cycles"),

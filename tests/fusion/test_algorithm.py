@@ -251,6 +251,43 @@ def test_target_leaving_the_gate_resets_even_with_sigma_zero():
     assert not out.decision and out.flag == 0 and out.omega == (False, False, False)
 
 
+def test_research_on_loss_decides_on_the_same_frame_after_the_target_leaves_the_gate():
+    # The paper (default): the failed tracking step ends without a decision.
+    frame = [see([DISTRACTOR], [0.9, 0.9], tracked=0, confidence=1.0), NOTHING, NOTHING]
+    paper = TeamFusion(FusionConfig(sigma=0.0, gate_radius_m=1.0))
+    decide(paper)
+    assert not paper.step(frame).decision and paper.flag == 0
+    # research_on_loss: the same frame is searched at once, from the initial weights, and
+    # the one robot that sees a region decides on it: V = 0.5 * (0.5 * 0.9 + 0.5 * 0.9).
+    fusion = TeamFusion(FusionConfig(sigma=0.0, gate_radius_m=1.0, research_on_loss=True))
+    decide(fusion)
+    out = fusion.step(frame)
+    assert out.decision and out.flag == 1 and out.omega == (True, False, False)
+    assert out.V == pytest.approx(0.45, abs=1e-12)
+    np.testing.assert_allclose(out.estimate_xy, DISTRACTOR)
+    np.testing.assert_allclose(out.voting_weights, [0.5] * 3)
+    assert out.start_tracking == (True, False, False)
+
+
+def test_research_on_loss_after_a_vote_below_sigma():
+    # Tracking votes with the adapted weights fall below sigma (as in the reset test
+    # above); searching the same frame with the initial weights gives
+    # V = 0.5 * 0.5 * (0.1 + 0.1) + 0.5 * 0.5 * (0.1 + 0.0) = 0.075 >= sigma = 0.07.
+    frame = [
+        see([near(0.0)], [0.1, 0.1], tracked=0, confidence=0.2),
+        see([near(0.1)], [0.1, 0.0], tracked=0, confidence=0.1),
+        NOTHING,
+    ]
+    for research, decided in ((False, False), (True, True)):
+        fusion = TeamFusion(FusionConfig(sigma=0.07, research_on_loss=research))
+        decide(fusion)
+        out = fusion.step(frame)
+        assert out.decision is decided and fusion.flag == int(decided)
+        if decided:
+            assert out.V == pytest.approx(0.075, abs=1e-12)
+            assert out.omega == (True, True, False)
+
+
 def test_zero_confidence_gives_zero_voting_weight():
     fusion = TeamFusion()
     decide(fusion)
@@ -474,6 +511,7 @@ def test_reset_and_read_only_outputs():
         ("num_features", 0),
         ("single_robot", 3),
         ("single_robot", True),
+        ("research_on_loss", 1),
     ],
 )
 def test_config_rejects_bad_values(field, value):

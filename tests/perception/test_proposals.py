@@ -177,3 +177,39 @@ def test_team_measurement_equals_each_robot_alone():
         measure_team(team, scenes[:2])
     with pytest.raises(ValueError, match="other models"):
         measure_team([team[0], RobotPerception(_random_models())], scenes[:2])
+
+
+def test_tracker_reanchors_on_the_proposal_of_its_object():
+    img = _scene()
+    red = next(b for b in ProposalExtractor()(img) if b[0] < 60)  # the red block's box
+    start = red + np.array([2.0, 1.0, -4.0, -2.0])  # a tracker box a little off (IoU ~0.7)
+    for reanchor in (0.5, None):
+        perception = RobotPerception(_random_models(), reanchor_iou=reanchor)
+        perception.start_tracking(img, start)
+        m = perception.measure(img)
+        tracked = m.boxes[m.tracked_index]
+        assert len(m.boxes) == 2  # the red block's proposal is not a second candidate
+        assert 0.5 < m.tracking_confidence <= 1.0  # the KCF update's own confidence
+        if reanchor is None:  # the KCF box (still where it started on a still image)
+            np.testing.assert_allclose(tracked, start, atol=0.5)
+        else:  # the proposal, and the tracker restarted on it
+            np.testing.assert_array_equal(tracked, red)
+            np.testing.assert_allclose(perception.tracker.box, red)
+
+
+def test_tracker_keeps_its_box_when_the_overlap_is_under_the_threshold():
+    img = _scene()
+    red = next(b for b in ProposalExtractor()(img) if b[0] < 60)
+    half = np.array([red[0], red[1], red[2] / 2, red[3]])  # IoU 0.5 with the proposal
+    perception = RobotPerception(_random_models(), reanchor_iou=0.6)
+    perception.start_tracking(img, half)
+    m = perception.measure(img)
+    assert len(m.boxes) == 2  # IoU >= 0.2: still the same object, dropped as a duplicate
+    np.testing.assert_allclose(m.boxes[m.tracked_index], half, atol=0.5)
+
+
+@pytest.mark.parametrize("value", [0.0, -0.1, 1.5, True, "0.5", float("nan")])
+def test_reanchor_iou_is_validated(value):
+    with pytest.raises(ValueError, match="reanchor_iou") as info:
+        RobotPerception(_random_models(), reanchor_iou=value)
+    assert repr(value) in str(info.value)
