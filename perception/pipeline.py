@@ -40,8 +40,9 @@ class FrameMeasurement:
 
 
 DUPLICATE_IOU = 0.2
-# Default of ``RobotPerception(reanchor_iou=...)``.
+# Defaults of ``RobotPerception(reanchor_iou=..., reanchor_margin=...)``.
 REANCHOR_IOU = 0.5
+REANCHOR_MARGIN = 0.1
 
 
 def box_iou(boxes: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -71,11 +72,15 @@ class RobotPerception:
         models: ``(hog, hs)`` score models; the shipped ones if None.
         proposal_config: settings of the candidate regions.
         kcf_config: settings of the KCF tracker.
-        reanchor_iou: while tracking, a proposal whose IoU with the KCF box is at least
-            this replaces that box as the tracked candidate and the tracker is restarted on
-            it (tracking by detection: the proposal follows the object's extent, the KCF
-            box keeps its first aspect ratio and drifts in scale); the confidence ``T_j``
-            of the frame is still the KCF update's. None keeps the KCF box always.
+        reanchor_iou: while tracking, the proposal with the largest IoU with the KCF box,
+            if at least this, competes with that box for the tracked candidate: both are
+            scored, and the proposal replaces the KCF box when the sum of its two feature
+            scores is at least ``reanchor_margin`` above the KCF box's; the tracker then
+            restarts on it (tracking by detection). The confidence ``T_j`` of the frame is
+            still the KCF update's. None keeps the KCF box always.
+        reanchor_margin: in [0, 4] (the range of a difference of two summed scores). The
+            margin keeps a tracker from creeping, one near-tie at a time, onto a proposal
+            that merges its object with a neighbour of the same hue.
     """
 
     def __init__(
@@ -84,6 +89,7 @@ class RobotPerception:
         proposal_config: ProposalConfig | None = None,
         kcf_config: KCFConfig | None = None,
         reanchor_iou: float | None = REANCHOR_IOU,
+        reanchor_margin: float = REANCHOR_MARGIN,
     ) -> None:
         if reanchor_iou is not None and (
             isinstance(reanchor_iou, bool) or not isinstance(reanchor_iou, (int, float))
@@ -91,7 +97,12 @@ class RobotPerception:
         ):
             raise ValueError(f"reanchor_iou must be None or a number in (0, 1], got "
                              f"{reanchor_iou!r}")
+        if (isinstance(reanchor_margin, bool) or not isinstance(reanchor_margin, (int, float))
+                or not 0.0 <= reanchor_margin <= 4.0):
+            raise ValueError(f"reanchor_margin must be a number in [0, 4], got "
+                             f"{reanchor_margin!r}")
         self.reanchor_iou = reanchor_iou
+        self.reanchor_margin = float(reanchor_margin)
         self.hog_model, self.hs_model = models if models is not None else load_models()
         self.proposals = ProposalExtractor(proposal_config)
         self.tracker = KCFTracker(kcf_config)
@@ -130,15 +141,20 @@ class RobotPerception:
         """Perceive one frame (updates the tracker when tracking)."""
         return measure_team([self], [image])[0]
 
-    def _propose(self, image: NDArray[np.uint8]) -> tuple[NDArray[np.float64], int | None, float]:
+    def _propose(
+        self, image: NDArray[np.uint8]
+    ) -> tuple[NDArray[np.float64], int | None, float, bool]:
         """Candidate boxes of one frame (proposals, plus the tracker's box while tracking),
-        the tracked box's row and the tracking confidence."""
+        the tracked box's row, the tracking confidence, and whether the row before the
+        tracked one is a re-anchoring rival (the proposal on the tracked object, to be
+        settled by :meth:`_settle` once both are scored)."""
         t0 = perf_counter()
         boxes = self.proposals(image)
         t1 = perf_counter()
         self.stage_seconds["proposals"] += t1 - t0
         tracked_index = None
         confidence = 0.0
+        rival = False
         if self._tracking:
             tbox, confidence = self.tracker.update(image)
             clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
@@ -146,22 +162,35 @@ class RobotPerception:
             if clipped is not None:
                 # The tracked box stands for its object: drop proposals of the same object,
                 # so that each object gives one candidate per robot.
-                tracked = clipped
                 if len(boxes):
                     overlap = box_iou(boxes, clipped)
                     best = int(np.argmax(overlap))
-                    if self.reanchor_iou is not None and overlap[best] >= self.reanchor_iou:
-                        # Re-anchor: the proposal on the tracked object fits it better than
-                        # the KCF box (fixed aspect, drifting scale), so it stands for the
-                        # object and the tracker restarts on it. T_j stays this frame's KCF
-                        # confidence. (Proposals are >= min_side_px >= MIN_BOX_SIZE_PX.)
-                        tracked = boxes[best]
-                        self.tracker.init(image, tuple(float(v) for v in tracked))
-                    boxes = boxes[overlap < DUPLICATE_IOU]
-                boxes = np.vstack([boxes, tracked[None, :]])
+                    rival = self.reanchor_iou is not None and overlap[best] >= self.reanchor_iou
+                    kept = boxes[overlap < DUPLICATE_IOU]
+                    boxes = np.vstack([kept, boxes[best:best + 1]]) if rival else kept
+                boxes = np.vstack([boxes, clipped[None, :]])
                 tracked_index = len(boxes) - 1
             self.stage_seconds["kcf"] += perf_counter() - t1
-        return boxes, tracked_index, float(confidence)
+        return boxes, tracked_index, float(confidence), rival
+
+    def _settle(
+        self, image: NDArray[np.uint8], boxes: NDArray[np.float64], scores: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Re-anchoring: the tracked object's proposal (row -2) replaces the KCF box (row
+        -1) as the tracked box (last row) when its summed score is at least the margin
+        above the KCF box's, and the tracker restarts on it; otherwise the KCF box stays.
+        The proposal follows the object's extent where the KCF box keeps its first aspect
+        ratio and drifts in scale; a proposal that merges the object with a neighbour
+        scores lower and is not taken."""
+        t0 = perf_counter()
+        if scores[-2].sum() >= scores[-1].sum() + self.reanchor_margin:
+            # (proposals are >= min_side_px >= MIN_BOX_SIZE_PX: always trackable)
+            self.tracker.init(image, tuple(float(v) for v in boxes[-2]))
+            keep = np.r_[0:len(boxes) - 2, len(boxes) - 2]
+        else:
+            keep = np.r_[0:len(boxes) - 2, len(boxes) - 1]
+        self.stage_seconds["kcf"] += perf_counter() - t0
+        return boxes[keep], scores[keep]
 
 
 def measure_team(
@@ -188,13 +217,18 @@ def measure_team(
             raise ValueError(f"perceptions[{j}] has other models than perceptions[0]; "
                              "measure_team scores every robot with the same models")
     proposed = [p._propose(image) for p, image in zip(perceptions, images, strict=True)]
-    boxes = [b for b, _, _ in proposed]
+    boxes = [b for b, _, _, _ in proposed]
     counts = [len(b) for b in boxes]
     scores = _score_boxes(perceptions, images, boxes, [p.proposals.last_hsv for p in perceptions])
     out, start = [], 0
-    for (b, tracked_index, confidence), n in zip(proposed, counts, strict=True):
-        out.append(FrameMeasurement(b, scores[start:start + n], tracked_index, confidence))
+    for p, image, (b, tracked_index, confidence, rival), n in zip(
+            perceptions, images, proposed, counts, strict=True):
+        s = scores[start:start + n]
         start += n
+        if rival:
+            b, s = p._settle(image, b, s)
+            tracked_index = len(b) - 1
+        out.append(FrameMeasurement(b, s, tracked_index, confidence))
     return out
 
 

@@ -92,11 +92,11 @@ def test_no_tracker_on_a_sliver_and_no_sliver_proposals():
     assert not perception.tracking
 
 
-def _random_models():
+def _random_models(seed=1):
     from perception.classifier import LinearScoreModel
     from perception.features import HOG_DIM, HS_DIM, feature_parameters
 
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(seed)
     return (LinearScoreModel(rng.normal(size=HOG_DIM), 0.0, 1.0, 0.0, "hog",
                              feature_parameters("hog")),
             LinearScoreModel(rng.normal(size=HS_DIM), 0.0, 1.0, 0.0, "hs",
@@ -179,22 +179,46 @@ def test_team_measurement_equals_each_robot_alone():
         measure_team([team[0], RobotPerception(_random_models())], scenes[:2])
 
 
-def test_tracker_reanchors_on_the_proposal_of_its_object():
+def test_tracker_reanchors_on_the_proposal_of_its_object_when_it_scores_higher():
     img = _scene()
     red = next(b for b in ProposalExtractor()(img) if b[0] < 60)  # the red block's box
     start = red + np.array([2.0, 1.0, -4.0, -2.0])  # a tracker box a little off (IoU ~0.7)
-    for reanchor in (0.5, None):
-        perception = RobotPerception(_random_models(), reanchor_iou=reanchor)
+    for models in (_random_models(seed) for seed in range(6)):
+        alone = RobotPerception(models, reanchor_iou=None)
+        alone.start_tracking(img, start)
+        m = alone.measure(img)
+        kcf_box = m.boxes[m.tracked_index]
+        np.testing.assert_allclose(kcf_box, start, atol=0.5)  # a still image
+        both = alone.score(img, np.vstack([red, kcf_box]), alone.proposals.last_hsv)
+        perception = RobotPerception(models, reanchor_iou=0.5)
         perception.start_tracking(img, start)
         m = perception.measure(img)
-        tracked = m.boxes[m.tracked_index]
-        assert len(m.boxes) == 2  # the red block's proposal is not a second candidate
-        assert 0.5 < m.tracking_confidence <= 1.0  # the KCF update's own confidence
-        if reanchor is None:  # the KCF box (still where it started on a still image)
-            np.testing.assert_allclose(tracked, start, atol=0.5)
-        else:  # the proposal, and the tracker restarted on it
-            np.testing.assert_array_equal(tracked, red)
+        assert len(m.boxes) == 2  # the red block is one candidate, the blue one the other
+        assert m.tracked_index == 1
+        assert m.tracking_confidence == pytest.approx(alone.tracker.confidence)  # KCF's own
+        if both[0].sum() >= both[1].sum() + perception.reanchor_margin:  # the proposal wins
+            np.testing.assert_array_equal(m.boxes[1], red)
+            np.testing.assert_allclose(m.scores[1], both[0], atol=1e-6)
             np.testing.assert_allclose(perception.tracker.box, red)
+        else:
+            np.testing.assert_array_equal(m.boxes[1], kcf_box)
+            np.testing.assert_allclose(m.scores[1], both[1], atol=1e-6)
+
+
+def test_settle_keeps_the_higher_scoring_of_proposal_and_kcf_box():
+    img = _scene()
+    boxes = np.array([[80.0, 52, 20, 14], [20.0, 50, 30, 16], [22.0, 51, 26, 14]])
+    # KCF box scores 0.25 + 0.0; the proposal must reach 0.25 + margin.
+    for margin, proposal_scores, kept in ((0.0, (0.25, 0.0), 1), (0.0, (0.25, -0.01), 2),
+                                          (0.5, (0.5, 0.25), 1), (0.5, (0.5, 0.2), 2),
+                                          (0.0, (-0.2, 0.1), 2)):
+        perception = RobotPerception(_random_models(), reanchor_margin=margin)
+        perception.start_tracking(img, boxes[2])
+        scores = np.array([[0.9, 0.9], proposal_scores, [0.25, 0.0]])
+        b, s = perception._settle(img, boxes, scores)
+        np.testing.assert_array_equal(b, boxes[[0, kept]])
+        np.testing.assert_array_equal(s, scores[[0, kept]])
+        np.testing.assert_allclose(perception.tracker.box, boxes[kept])  # restarted or not
 
 
 def test_tracker_keeps_its_box_when_the_overlap_is_under_the_threshold():
@@ -208,8 +232,12 @@ def test_tracker_keeps_its_box_when_the_overlap_is_under_the_threshold():
     np.testing.assert_allclose(m.boxes[m.tracked_index], half, atol=0.5)
 
 
-@pytest.mark.parametrize("value", [0.0, -0.1, 1.5, True, "0.5", float("nan")])
-def test_reanchor_iou_is_validated(value):
-    with pytest.raises(ValueError, match="reanchor_iou") as info:
-        RobotPerception(_random_models(), reanchor_iou=value)
+@pytest.mark.parametrize("name, value", [
+    ("reanchor_iou", 0.0), ("reanchor_iou", -0.1), ("reanchor_iou", 1.5),
+    ("reanchor_iou", True), ("reanchor_iou", "0.5"), ("reanchor_iou", float("nan")),
+    ("reanchor_margin", -0.1), ("reanchor_margin", 5.0), ("reanchor_margin", None),
+    ("reanchor_margin", float("nan"))])
+def test_reanchor_settings_are_validated(name, value):
+    with pytest.raises(ValueError, match=name) as info:
+        RobotPerception(_random_models(), **{name: value})
     assert repr(value) in str(info.value)
