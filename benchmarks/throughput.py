@@ -21,7 +21,12 @@ what count on a noisy shared machine):
   lock-step VecEnv waits for the slower worker each step, and one copy's step time varies
   more than the sum over two);
 - ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv, and its ratio to
-  ``vec_agent_steps_per_s``.
+  ``vec_agent_steps_per_s``;
+- ``heuristic_ratio`` (with ``heuristic_env_steps_per_s``, ``heuristic_floor_steps_per_s``
+  and the stages): the same floor/env comparison with the ``heuristic`` policy driving
+  instead of random commands (its floor replays the applied commands). Random commands
+  rarely keep a lock, so the trackers seldom run; under a policy that follows the target
+  they run most of the time.
 
 ``--scaling`` adds how the step cost grows with the camera resolution (64x48 to 320x240)
 and with the number of look-alikes (the table in ``benchmarks/README.md``; each row is the
@@ -48,16 +53,19 @@ def _actions(rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(-1, 1, (NUM_ROBOTS, 2))
 
 
-def floor_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, float]:
-    """Move the world and render the three cameras, nothing else."""
+def floor_steps_per_s(steps: int, seed: int, actions: np.ndarray | None = None,
+                      **overrides) -> tuple[float, float]:
+    """Move the world and render the three cameras, nothing else. ``actions`` (steps, 3, 2)
+    replays recorded commands (the same camera poses as the env run that made them);
+    otherwise uniform random commands."""
     env = envs.parallel_env("hard", **overrides)
     env.reset(seed=seed)
     world = env.world
     rng = np.random.default_rng(0)
     render_s = 0.0
     start = time.perf_counter()
-    for _ in range(steps):
-        world.move_robots(_actions(rng))
+    for t in range(steps):
+        world.move_robots(_actions(rng) if actions is None else actions[t])
         world.advance_objects()
         t0 = time.perf_counter()
         for j in range(NUM_ROBOTS):
@@ -68,17 +76,38 @@ def floor_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, float]
     return steps / total, 1000.0 * render_s / (steps * NUM_ROBOTS)
 
 
-def env_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, dict[str, float]]:
-    """Full env steps per second, and the per-stage breakdown in ms per step."""
+def env_steps_per_s(steps: int, seed: int, policy: str | None = None,
+                    **overrides) -> tuple[float, dict[str, float], np.ndarray]:
+    """Full env steps per second, the per-stage breakdown in ms per step, and the commands
+    applied (steps, 3, 2). With ``policy`` (a baseline name, e.g. ``heuristic``) its actions
+    drive the robots and only ``env.step`` is timed; otherwise uniform random commands."""
     env = envs.parallel_env("hard", max_cycles=steps + 1, **overrides)
-    env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(0)
+    agents = env.possible_agents
+    pol = None
+    if policy is not None:
+        from agents.policies import make_policy
+
+        pol = make_policy(policy)
+        pol.reset(env, seed=seed)
+    applied = np.zeros((steps, NUM_ROBOTS, 2))
     before, before_p = env.stage_seconds(), env.perception_stages()
+    total = 0.0
     start = time.perf_counter()
-    for _ in range(steps):
-        a = _actions(rng)
-        env.step({agent: a[j] for j, agent in enumerate(env.possible_agents)})
-    total = time.perf_counter() - start
+    for t in range(steps):
+        if pol is None:
+            a = _actions(rng)
+            env.step({agent: a[j] for j, agent in enumerate(agents)})
+            applied[t] = a
+        else:
+            action = pol.act(obs)
+            applied[t] = env.validate_actions(action)  # the commands the step applies
+            t0 = time.perf_counter()
+            obs = env.step(action)[0]
+            total += time.perf_counter() - t0
+    if pol is None:
+        total = time.perf_counter() - start
     stages = {k: v - before[k] for k, v in env.stage_seconds().items()}
     percep = {k: v - before_p[k] for k, v in env.perception_stages().items()}
     env.close()
@@ -86,7 +115,7 @@ def env_steps_per_s(steps: int, seed: int, **overrides) -> tuple[float, dict[str
     ms.update({f"perception.{k}": 1000.0 * v / steps for k, v in percep.items()})
     ms["perception.other"] = 1000.0 * (stages["perception"] - sum(percep.values())) / steps
     ms["glue"] = 1000.0 * total / steps - sum(ms.values())
-    return steps / total, ms
+    return steps / total, ms, applied
 
 
 def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int, n_workers: int = 0) -> float:
@@ -180,7 +209,7 @@ def main(argv: list[str] | None = None) -> dict:
     floors, fulls, renders, stage_rows = [], [], [], []
     for _ in range(args.rounds):
         floor, render_ms = floor_steps_per_s(args.steps, args.seed)
-        full, stages = env_steps_per_s(args.steps, args.seed)
+        full, stages, _ = env_steps_per_s(args.steps, args.seed)
         floors.append(floor)
         fulls.append(full)
         renders.append(render_ms)
@@ -192,6 +221,21 @@ def main(argv: list[str] | None = None) -> dict:
               "ratio": max(fulls) / max(floors), "ratio_median": float(np.median(ratios)),
               "ratio_min": min(ratios), "ratio_max": max(ratios),
               "render_ms_per_frame": float(np.median(renders)), "stage_ms_per_step": stages}
+    # The same with the heuristic driving (trackers run most of the time, as under a
+    # trained policy); its floor replays the commands the env applied, so the cameras see
+    # the same views.
+    h_floors, h_fulls, h_stage_rows = [], [], []
+    for _ in range(args.rounds):
+        full, h_stages, applied = env_steps_per_s(args.steps, args.seed, policy="heuristic")
+        h_floors.append(floor_steps_per_s(args.steps, args.seed, actions=applied)[0])
+        h_fulls.append(full)
+        h_stage_rows.append(h_stages)
+    result.update({
+        "heuristic_floor_steps_per_s": max(h_floors),
+        "heuristic_env_steps_per_s": max(h_fulls),
+        "heuristic_ratio": max(h_fulls) / max(h_floors),
+        "heuristic_stage_ms_per_step": {
+            k: float(np.median([row[k] for row in h_stage_rows])) for k in h_stage_rows[0]}})
     if not args.no_vec:
         # The machine is shared and noisy: alternate the two set-ups and take medians.
         k = args.vec_copies
@@ -214,9 +258,9 @@ def main(argv: list[str] | None = None) -> dict:
     for k, v in result.items():
         if isinstance(v, float):
             print(f"{k:>28}: {v:.3f}")
-    print("stage breakdown (ms per env step):")
+    print("stage breakdown (ms per env step; random commands | heuristic):")
     for k, v in stages.items():
-        print(f"{k:>28}: {v:.2f}")
+        print(f"{k:>28}: {v:.2f} | {result['heuristic_stage_ms_per_step'][k]:.2f}")
     for name, rows in result.get("scaling", {}).items():
         print(f"scaling with {name}:")
         for row in rows:
