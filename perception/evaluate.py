@@ -16,10 +16,13 @@ Writes (and prints) at least:
 - ``kcf_success_auc`` and ``kcf_precision_20px`` (OTB protocol) on rendered sequences in
   ``hard`` scenes: a robot follows the moving target (driven from ground truth; this is the
   evaluator, not an agent), the light changes along the sequence, occluders pass; the tracker
-  starts on the first ground-truth box; frames without a ground-truth box are skipped;
-- ``perception_ms_per_frame`` (proposals + features + scores + KCF update of one robot
-  frame) and ``render_ms_per_frame`` (one camera frame of the same scene), measured in the
-  same loop, and their ratio.
+  starts on the first ground-truth box; frames without a ground-truth box are skipped; this
+  is the KCF tracker alone (``RobotPerception(reanchor_iou=None)``);
+- ``tracked_success_auc`` and ``tracked_precision_20px``: the same sequences with the
+  tracked box of the pipeline as the env runs it (re-anchored on proposals);
+- ``perception_ms_per_frame`` (proposals + features + scores + KCF update, and
+  re-anchoring, of one robot frame, as in the env) and ``render_ms_per_frame`` (one camera
+  frame of the same scene), measured in the same loop, and their ratio.
 
 Like ``perception.train`` this command imports the simulator to make data; the perception
 library itself never does.
@@ -128,7 +131,11 @@ def _follow_command(world, standoff_m: float = 1.4) -> np.ndarray:
     return commands
 
 
-def tracking_report(models, sequences: int, frames: int, seed: int) -> dict:
+def tracking_report(models, sequences: int, frames: int, seed: int,
+                    reanchor_iou: float | None = None) -> dict:
+    """OTB scores of the tracked box of ``RobotPerception`` on rendered sequences (motion,
+    occlusion, light change), and the per-frame perception and render times. With
+    ``reanchor_iou=None`` the tracked box is the KCF tracker's alone."""
     from envs.crops import mask_boxes, place_view
     from envs.layout import random_layout, sample_light
     from envs.scenarios import make_config
@@ -138,7 +145,7 @@ def tracking_report(models, sequences: int, frames: int, seed: int) -> dict:
     rng = np.random.default_rng(seed)
     cfg = make_config("hard")
     world = World(cfg)
-    perception = RobotPerception(models)
+    perception = RobotPerception(models, reanchor_iou=reanchor_iou)
     ious, errors, perc_ms, render_ms = [], [], [], []
     for s in range(sequences):
         world.build(random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + 500 + s),
@@ -216,6 +223,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     from perception.models import load_models
+    from perception.pipeline import REANCHOR_IOU
     from perception.threads import set_blas_threads, set_opencv_threads
 
     set_blas_threads(1)  # as in the env: the timings are of single-threaded perception
@@ -224,12 +232,22 @@ def main(argv: list[str] | None = None) -> dict:
     t0 = time.perf_counter()
     report = classifier_report(models, args.scenes, args.views, args.seed)
     report.update(proposal_report(max(1, args.scenes // 4), args.views, args.seed + 1))
-    report.update(tracking_report(models, args.sequences, args.frames, args.seed + 2))
+    # The KCF tracker alone (its OTB scores), then the pipeline as the env runs it, with
+    # re-anchoring on proposals (its OTB scores as tracked_*, and the timings).
+    kcf = tracking_report(models, args.sequences, args.frames, args.seed + 2)
+    report.update({k: kcf[k] for k in ("kcf_success_auc", "kcf_precision_20px", "kcf_frames")})
+    env_like = tracking_report(models, args.sequences, args.frames, args.seed + 2,
+                               reanchor_iou=REANCHOR_IOU)
+    report.update({"tracked_success_auc": env_like["kcf_success_auc"],
+                   "tracked_precision_20px": env_like["kcf_precision_20px"]})
+    report.update({k: env_like[k] for k in ("perception_ms_per_frame", "render_ms_per_frame",
+                                            "perception_to_render_ratio")})
     report["eval_seconds"] = time.perf_counter() - t0
     report["eval_scene_base"] = EVAL_SCENE_BASE
     args.json.write_text(json.dumps(report, indent=2))
     for key in ("hog_accuracy", "hs_accuracy", "fused_accuracy", "proposal_recall",
-                "kcf_success_auc", "kcf_precision_20px", "perception_ms_per_frame",
+                "kcf_success_auc", "kcf_precision_20px", "tracked_success_auc",
+                "tracked_precision_20px", "perception_ms_per_frame",
                 "render_ms_per_frame", "perception_to_render_ratio"):
         print(f"{key:>28}: {report[key]:.3f}")
     print("per kind (accuracy hog / hs / fused):", file=sys.stderr)
