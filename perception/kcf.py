@@ -570,6 +570,22 @@ class KCFTracker:
             RuntimeError: ``init`` has not been called.
             ValueError: bad ``image``.
         """
+        box, confidence, moved = self.locate(image)
+        if moved:
+            self.learn(image)
+        return box, confidence
+
+    def locate(self, image: NDArray[np.uint8]) -> tuple[Box, float, bool]:
+        """The detection half of :meth:`update`: find the target in ``image`` (box and
+        confidence as ``update`` returns them) without adapting the model. The third value
+        tells whether the box moved (confidence at least ``update_threshold``), i.e.
+        whether ``update`` would now call :meth:`learn`. A caller that restarts the tracker
+        with :meth:`init` instead (re-anchoring) skips the learning it would discard.
+
+        Raises:
+            RuntimeError: ``init`` has not been called.
+            ValueError: bad ``image``.
+        """
         if not self._initialised:
             raise RuntimeError("KCFTracker.update called before init(image, box)")
         image = _check_image(image)
@@ -596,7 +612,7 @@ class KCFTracker:
         confidence = min(1.0, max(0.0, float(peaks[best])))
         self._confidence = confidence
         if confidence < cfg.update_threshold:
-            return self._current_box(), confidence
+            return self._current_box(), confidence, False
 
         r = response[best]
         py, px = divmod(int(flat[best].argmax()), wc)
@@ -616,7 +632,13 @@ class KCFTracker:
             min(float(height), max(0.0, self._centre[1] + dy * step)),
         )
         self._scale = min(_SCALE_LIMITS[1], max(_SCALE_LIMITS[0], new_scale))
+        return self._current_box(), confidence, True
 
+    def learn(self, image: NDArray[np.uint8]) -> None:
+        """The learning half of :meth:`update`: blend the window at the current box of
+        ``image`` into the model (rate ``learning_rate``). Call it after :meth:`locate` on
+        the same image."""
+        cfg = self.config
         x_feat = self._train_sample(image)
         xf = sfft.rfft2(x_feat)
         alphaf = self._train_alphaf(xf, float(np.vdot(x_feat, x_feat)))
@@ -630,7 +652,6 @@ class KCFTracker:
         self._model_xf_conj += xf
         self._model_alphaf *= keep
         self._model_alphaf += cfg.learning_rate * alphaf
-        return self._current_box(), confidence
 
     # -------------------------------------------------------------------- helpers
 

@@ -103,6 +103,7 @@ class RobotPerception:
                              f"{reanchor_margin!r}")
         self.reanchor_iou = reanchor_iou
         self.reanchor_margin = float(reanchor_margin)
+        self._learn_pending = False  # the KCF locate of this frame awaits its learn
         self.hog_model, self.hs_model = models if models is not None else load_models()
         self.proposals = ProposalExtractor(proposal_config)
         self.tracker = KCFTracker(kcf_config)
@@ -156,7 +157,9 @@ class RobotPerception:
         confidence = 0.0
         rival = False
         if self._tracking:
-            tbox, confidence = self.tracker.update(image)
+            # KCF update in its two halves: the learning waits when a rival proposal may
+            # restart the tracker (``_settle``), which would discard it.
+            tbox, confidence, moved = self.tracker.locate(image)
             clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
                                image.shape[0])
             if clipped is not None:
@@ -170,6 +173,9 @@ class RobotPerception:
                     boxes = np.vstack([kept, boxes[best:best + 1]]) if rival else kept
                 boxes = np.vstack([boxes, clipped[None, :]])
                 tracked_index = len(boxes) - 1
+            self._learn_pending = moved and rival
+            if moved and not rival:
+                self.tracker.learn(image)
             self.stage_seconds["kcf"] += perf_counter() - t1
         return boxes, tracked_index, float(confidence), rival
 
@@ -188,7 +194,10 @@ class RobotPerception:
             self.tracker.init(image, tuple(float(v) for v in boxes[-2]))
             keep = np.r_[0:len(boxes) - 2, len(boxes) - 2]
         else:
+            if self._learn_pending:  # the rest of the KCF update
+                self.tracker.learn(image)
             keep = np.r_[0:len(boxes) - 2, len(boxes) - 1]
+        self._learn_pending = False
         self.stage_seconds["kcf"] += perf_counter() - t0
         return boxes[keep], scores[keep]
 

@@ -162,6 +162,28 @@ def test_tracks_a_moving_rectangle_with_high_confidence(
         assert box == tracker.box
 
 
+def test_update_is_locate_then_learn_and_init_discards_a_pending_learn() -> None:
+    rng = np.random.default_rng(5)
+    bg, obj = _background(rng), _car(20, 12)
+    frames = [_frame(bg, obj, 40.0 + 1.5 * t, 50.0 + 0.5 * t, rng) for t in range(12)]
+    whole, halves = KCFTracker(), KCFTracker()
+    for tracker in (whole, halves):
+        tracker.init(frames[0], _box_at(40.0, 50.0, 20, 12))
+    for t, frame in enumerate(frames[1:], start=1):
+        box, confidence = whole.update(frame)
+        box2, confidence2, moved = halves.locate(frame)
+        assert (box2, confidence2, moved) == (box, confidence, confidence >= 0.25)
+        if moved:
+            halves.learn(frame)
+        np.testing.assert_array_equal(halves._model_alphaf, whole._model_alphaf)
+        if t == 6:  # re-anchoring: locate, then init instead of learn
+            fresh = KCFTracker()
+            fresh.init(frame, box)
+            halves.init(frame, box)
+            whole = fresh
+    assert halves.update(frames[-1]) == whole.update(frames[-1])
+
+
 def test_tracks_a_large_object() -> None:
     rng = np.random.default_rng(4)
     bg, obj = _background(rng), _car(50, 30)
