@@ -136,7 +136,7 @@ class EnvConfig:
     # False is the paper's Algorithm 1, which searches from the next frame).
     research_on_loss: bool = True
     # While tracking, a proposal on the tracked object (IoU >= 0.5 with the KCF box) that
-    # scores at least 0.1 higher replaces the KCF box and restarts the tracker on it
+    # scores at least 0.2 higher replaces the KCF box and restarts the tracker on it
     # (perception.pipeline.RobotPerception's reanchor_iou and reanchor_margin).
     reanchor_tracker: bool = True
 

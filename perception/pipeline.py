@@ -42,7 +42,7 @@ class FrameMeasurement:
 DUPLICATE_IOU = 0.2
 # Defaults of ``RobotPerception(reanchor_iou=..., reanchor_margin=...)``.
 REANCHOR_IOU = 0.5
-REANCHOR_MARGIN = 0.1
+REANCHOR_MARGIN = 0.2
 
 
 def box_iou(boxes: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
