@@ -587,7 +587,7 @@ class KCFTracker:
             ValueError: bad ``image``.
         """
         if not self._initialised:
-            raise RuntimeError("KCFTracker.update called before init(image, box)")
+            raise RuntimeError("KCFTracker.update or locate called before init(image, box)")
         image = _check_image(image)
         cfg = self.config
         hc, wc = self._cells
