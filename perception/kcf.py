@@ -637,7 +637,15 @@ class KCFTracker:
     def learn(self, image: NDArray[np.uint8]) -> None:
         """The learning half of :meth:`update`: blend the window at the current box of
         ``image`` into the model (rate ``learning_rate``). Call it after :meth:`locate` on
-        the same image."""
+        the same image.
+
+        Raises:
+            RuntimeError: ``init`` has not been called.
+            ValueError: bad ``image``.
+        """
+        if not self._initialised:
+            raise RuntimeError("KCFTracker.learn called before init(image, box)")
+        image = _check_image(image)
         cfg = self.config
         x_feat = self._train_sample(image)
         xf = sfft.rfft2(x_feat)

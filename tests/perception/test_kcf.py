@@ -306,6 +306,9 @@ def test_update_before_init_raises_runtime_error() -> None:
     assert not tracker.is_initialised and tracker.box is None and tracker.confidence == 0.0
     with pytest.raises(RuntimeError, match="before init"):
         tracker.update(np.zeros((H, W, 3), dtype=np.uint8))
+    for half in (tracker.locate, tracker.learn):
+        with pytest.raises(RuntimeError, match="before init"):
+            half(np.zeros((H, W, 3), dtype=np.uint8))
     tracker.init(np.zeros((H, W, 3), dtype=np.uint8), (10, 10, 20, 12))
     assert tracker.is_initialised and tracker.box == (10.0, 10.0, 20.0, 12.0)
     tracker.reset()
