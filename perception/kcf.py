@@ -572,7 +572,7 @@ class KCFTracker:
         """
         box, confidence, moved = self.locate(image)
         if moved:
-            self.learn(image)
+            self._learn(image)  # (locate has checked the tracker and the image)
         return box, confidence
 
     def locate(self, image: NDArray[np.uint8]) -> tuple[Box, float, bool]:
@@ -586,9 +586,7 @@ class KCFTracker:
             RuntimeError: ``init`` has not been called.
             ValueError: bad ``image``.
         """
-        if not self._initialised:
-            raise RuntimeError("KCFTracker.update or locate called before init(image, box)")
-        image = _check_image(image)
+        image = self._ready(image, "update or locate")
         cfg = self.config
         hc, wc = self._cells
 
@@ -643,9 +641,15 @@ class KCFTracker:
             RuntimeError: ``init`` has not been called.
             ValueError: bad ``image``.
         """
+        self._learn(self._ready(image, "learn"))
+
+    def _ready(self, image: object, method: str) -> NDArray[np.uint8]:
+        """``image`` checked, for a method that needs an initialised tracker."""
         if not self._initialised:
-            raise RuntimeError("KCFTracker.learn called before init(image, box)")
-        image = _check_image(image)
+            raise RuntimeError(f"KCFTracker.{method} called before init(image, box)")
+        return _check_image(image)
+
+    def _learn(self, image: NDArray[np.uint8]) -> None:
         cfg = self.config
         x_feat = self._train_sample(image)
         xf = sfft.rfft2(x_feat)
