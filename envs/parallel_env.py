@@ -20,7 +20,13 @@ from envs.layout import Layout, random_layout
 from envs.render import render_mosaic
 from envs.scenarios import make_config, paper_layout
 from envs.world import NUM_ROBOTS, CameraFrame, World
-from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion, boxes_to_ground
+from fusion import (
+    FusionConfig,
+    FusionOutput,
+    RobotMeasurement,
+    TeamFusion,
+    boxes_to_ground_many,
+)
 from perception.models import load_models
 from perception.pipeline import REANCHOR_IOU, FrameMeasurement, RobotPerception, measure_team
 from perception.threads import set_blas_threads, set_opencv_threads
@@ -38,14 +44,18 @@ def candidate_points(boxes: np.ndarray, camera_model, pose) -> np.ndarray:
     """World (x, y) of candidate boxes: the bottom-centre pixel's ray meets the plane
     ``z = CONTACT_HEIGHT_M``; the point is then pushed ``OBJECT_HALF_DEPTH_M`` further along
     the ray's ground direction, from the object's near face to its centre."""
-    if len(boxes) == 0:
-        return np.zeros((0, 2))
-    near = boxes_to_ground(boxes, camera_model, pose, ground_z=CONTACT_HEIGHT_M)
-    eye = np.asarray(pose.eye_xyz[:2], dtype=np.float64)
-    direction = near - eye
+    return team_candidate_points([boxes], camera_model, [pose])[0]
+
+
+def team_candidate_points(boxes: list[np.ndarray], camera_model, poses) -> list[np.ndarray]:
+    """:func:`candidate_points` of several robots' boxes (robot j's ``boxes[j]`` seen from
+    ``poses[j]``) in one batch; each robot's rows equal its own call's."""
+    near, eyes = boxes_to_ground_many(boxes, camera_model, poses, ground_z=CONTACT_HEIGHT_M)
+    direction = near - eyes[:, :2]
     dist = np.linalg.norm(direction, axis=1, keepdims=True)
     with np.errstate(invalid="ignore", divide="ignore"):
-        return near + OBJECT_HALF_DEPTH_M * direction / dist
+        points = near + OBJECT_HALF_DEPTH_M * direction / dist
+    return np.split(points, np.cumsum([len(b) for b in boxes])[:-1])
 
 
 def _ids_present(seg: np.ndarray) -> list[int]:
@@ -68,6 +78,11 @@ def _ids_present(seg: np.ndarray) -> list[int]:
 
 
 AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
+# Robot j's teammates 1 and 2 (the other robots in index order) and their observation
+# columns per quantity.
+_MATES = np.array([[m for m in range(NUM_ROBOTS) if m != j] for j in range(NUM_ROBOTS)])
+_MATE_COLUMNS = {q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
+                 for q in ("dx", "dy", "cos_rel_yaw", "sin_rel_yaw", "in_omega")}
 
 
 class MultiRobotTrackingEnv(ParallelEnv):
@@ -241,11 +256,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
         t1 = perf_counter()
         self._measurements = measure_team(self._perception, [f.rgb for f in self._frames])
         t2 = perf_counter()
-        robot_measurements = []
-        for frame, m in zip(self._frames, self._measurements, strict=True):
-            ground = candidate_points(m.boxes, world.camera.model, frame.pose)
-            robot_measurements.append(RobotMeasurement(
-                m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence))
+        grounds = team_candidate_points([m.boxes for m in self._measurements],
+                                        world.camera.model, [f.pose for f in self._frames])
+        robot_measurements = [
+            RobotMeasurement(m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence)
+            for m, ground in zip(self._measurements, grounds, strict=True)]
         self._fused = out = self._fusion.step(robot_measurements)
         t3 = perf_counter()
         # Trackers follow Algorithm 1: start on the decided region, stop when leaving Omega.
@@ -293,65 +308,67 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 "collisions": float(collisions), "collision_penalty": -penalty, "total": total}
 
     def _observations(self) -> dict[str, np.ndarray]:
+        """Every robot's observation row (fields in ``envs.observations``), all robots at
+        once: one (3, SIZE) array, clipped to the bounds; robot ``j`` gets row ``j``."""
         cfg = self.config
+        ix = obs_table.INDEX
         poses = self._world.robot_poses
         diag = float(np.hypot(cfg.arena_x_m, cfg.arena_y_m))
-        out = {}
-        ix = obs_table.INDEX
-        for j, agent in enumerate(self.possible_agents):
-            v = np.zeros(obs_table.SIZE, dtype=np.float32)
-            x, y, yaw = poses[j]
-            v[ix["self_x"]] = x / (cfg.arena_x_m / 2)
-            v[ix["self_y"]] = y / (cfg.arena_y_m / 2)
-            v[ix["self_cos_yaw"]] = np.cos(yaw)
-            v[ix["self_sin_yaw"]] = np.sin(yaw)
-            v[ix["last_speed"]], v[ix["last_turn"]] = self._last_commands[j]
-            v[ix["collided"]] = float(self._collided[j])
-            c, s = np.cos(yaw), np.sin(yaw)
-            for k, m in enumerate(m for m in range(NUM_ROBOTS) if m != j):
-                dx, dy = poses[m, 0] - x, poses[m, 1] - y
-                v[ix[f"mate{k + 1}_dx"]] = (c * dx + s * dy) / diag
-                v[ix[f"mate{k + 1}_dy"]] = (-s * dx + c * dy) / diag
-                v[ix[f"mate{k + 1}_cos_rel_yaw"]] = np.cos(poses[m, 2] - yaw)
-                v[ix[f"mate{k + 1}_sin_rel_yaw"]] = np.sin(poses[m, 2] - yaw)
-            self._fusion_fields(j, v, x, y, yaw, diag)
-            out[agent] = np.clip(v, obs_table.LOW, obs_table.HIGH)
-        return out
+        v = np.zeros((NUM_ROBOTS, obs_table.SIZE), dtype=np.float32)
+        x, y, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
+        c, s = np.cos(yaw), np.sin(yaw)
+        v[:, ix["self_x"]] = x / (cfg.arena_x_m / 2)
+        v[:, ix["self_y"]] = y / (cfg.arena_y_m / 2)
+        v[:, ix["self_cos_yaw"]] = c
+        v[:, ix["self_sin_yaw"]] = s
+        v[:, ix["last_speed"]] = self._last_commands[:, 0]
+        v[:, ix["last_turn"]] = self._last_commands[:, 1]
+        v[:, ix["collided"]] = self._collided
+        # teammates k = 1, 2 of robot j: the other robots in index order
+        mates = _MATES
+        dx, dy = x[mates] - x[:, None], y[mates] - y[:, None]
+        v[:, _MATE_COLUMNS["dx"]] = (c[:, None] * dx + s[:, None] * dy) / diag
+        v[:, _MATE_COLUMNS["dy"]] = (-s[:, None] * dx + c[:, None] * dy) / diag
+        rel = yaw[mates] - yaw[:, None]
+        v[:, _MATE_COLUMNS["cos_rel_yaw"]] = np.cos(rel)
+        v[:, _MATE_COLUMNS["sin_rel_yaw"]] = np.sin(rel)
+        self._fusion_fields(v, x, y, yaw, diag)
+        np.clip(v, obs_table.LOW, obs_table.HIGH, out=v)
+        return {agent: v[j] for j, agent in enumerate(self.possible_agents)}
 
-    def _fusion_fields(self, j: int, v: np.ndarray, x: float, y: float, yaw: float,
+    def _fusion_fields(self, v: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray,
                        diag: float) -> None:
-        """Fill the perception/fusion part of robot ``j``'s observation (no ground truth)."""
+        """Fill the perception/fusion part of the observation rows (no ground truth)."""
         ix = obs_table.INDEX
         out = self._fused
-        mates = [m for m in range(NUM_ROBOTS) if m != j]
-        for k, m in enumerate(mates):
-            v[ix[f"mate{k + 1}_in_omega"]] = float(out.omega[m])
+        omega = np.array(out.omega, dtype=np.float32)
+        v[:, _MATE_COLUMNS["in_omega"]] = omega[_MATES]
         if out.decision and out.estimate_xy is not None:
             dx, dy = out.estimate_xy[0] - x, out.estimate_xy[1] - y
             bearing = np.arctan2(dy, dx) - yaw
-            v[ix["has_estimate"]] = 1.0
-            v[ix["estimate_range"]] = np.hypot(dx, dy) / diag
-            v[ix["estimate_cos_bearing"]] = np.cos(bearing)
-            v[ix["estimate_sin_bearing"]] = np.sin(bearing)
-        v[ix["team_confidence"]] = out.V / 3.0
-        v[ix["flag"]] = float(out.flag)
-        v[ix["in_omega"]] = float(out.omega[j])
-        v[ix["own_score"]] = out.fused_scores[j] / 2.0
-        v[ix["voting_weight"]] = out.voting_weights[j]
-        v[ix["weight_hog"]] = out.feature_weights[j, 0] / 4.0
-        v[ix["weight_hs"]] = out.feature_weights[j, 1] / 4.0
-        v[ix["tracking_confidence"]] = self._measurements[j].tracking_confidence
-        box = self.decided_box(j)
-        if box is not None:
-            self._box_fields(v, "box", box)
-        # The robot's own best candidate, whether or not the team has decided: what it
-        # would vote for alone (lets a searching robot approach a promising object).
-        m = self._measurements[j]
-        if len(m.boxes):
-            fused = m.scores @ out.feature_weights[j]
-            best = int(np.argmax(fused))
-            v[ix["cand_score"]] = fused[best] / 2.0
-            self._box_fields(v, "cand", m.boxes[best])
+            v[:, ix["has_estimate"]] = 1.0
+            v[:, ix["estimate_range"]] = np.hypot(dx, dy) / diag
+            v[:, ix["estimate_cos_bearing"]] = np.cos(bearing)
+            v[:, ix["estimate_sin_bearing"]] = np.sin(bearing)
+        v[:, ix["team_confidence"]] = out.V / 3.0
+        v[:, ix["flag"]] = float(out.flag)
+        v[:, ix["in_omega"]] = omega
+        v[:, ix["own_score"]] = out.fused_scores / 2.0
+        v[:, ix["voting_weight"]] = out.voting_weights
+        v[:, ix["weight_hog"]] = out.feature_weights[:, 0] / 4.0
+        v[:, ix["weight_hs"]] = out.feature_weights[:, 1] / 4.0
+        for j, m in enumerate(self._measurements):
+            v[j, ix["tracking_confidence"]] = m.tracking_confidence
+            box = self.decided_box(j)
+            if box is not None:
+                self._box_fields(v[j], "box", box)
+            # The robot's own best candidate, whether or not the team has decided: what it
+            # would vote for alone (lets a searching robot approach a promising object).
+            if len(m.boxes):
+                fused = m.scores @ out.feature_weights[j]
+                best = int(np.argmax(fused))
+                v[j, ix["cand_score"]] = fused[best] / 2.0
+                self._box_fields(v[j], "cand", m.boxes[best])
 
     def _box_fields(self, v: np.ndarray, prefix: str, box: Any) -> None:
         """``{prefix}_visible`` = 1 and the box's centre and size relative to the image."""

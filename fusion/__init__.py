@@ -16,6 +16,7 @@ from fusion.association import (
     CameraPose,
     associate,
     boxes_to_ground,
+    boxes_to_ground_many,
     pixels_to_ground,
     project_points,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "TeamFusion",
     "associate",
     "boxes_to_ground",
+    "boxes_to_ground_many",
     "feature_weight",
     "fuse_features",
     "pixels_to_ground",

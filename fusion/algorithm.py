@@ -65,15 +65,22 @@ import numpy.typing as npt
 
 from fusion.association import Association, associate
 from fusion.equations import (
+    MAX_CONFIDENCE,
+    _log_odds_weight,
     _update_finite_feature_weights,
     _weighted_sum_of_finite,
-    voting_weight,
 )
 
 # Eqs. (1), (2) and (15) without input checks: every array the state machine passes is
 # finite float64 (validated RobotMeasurement scores, its own weights), and the checks of
 # the public functions cost more than the arithmetic on a step's few candidates.
 _fuse = _team_vote = _weighted_sum_of_finite
+_ZERO = np.zeros(1)
+
+
+def _voting_weight(confidence: float) -> float:
+    # fusion.voting_weight (eq. 11) of one validated, finite T_j, without the NaN check
+    return float(_log_odds_weight(np.float64(confidence), MAX_CONFIDENCE))
 
 __all__ = [
     "FEATURE_HOG",
@@ -376,16 +383,27 @@ class TeamFusion:
         return items
 
     def _region_scores(
-        self, items: list[RobotMeasurement], regions: Association, lam: FloatArray
+        self,
+        items: list[RobotMeasurement],
+        regions: Association,
+        lam: FloatArray,
+        fused: list[FloatArray] | None = None,
     ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         # d_j(z) of every region and robot (eq. 1), 0 where robot j has no candidate in z.
+        # ``fused``: every candidate's d_j under ``lam`` when the caller has it already.
+        if fused is None:
+            fused = self._candidate_scores(items, lam)
         members = regions.members
-        scores = np.zeros((regions.num_regions, self._config.num_robots))
-        for j, m in enumerate(items):
-            rows = np.flatnonzero(members[:, j] >= 0)
-            if rows.size:
-                scores[rows, j] = _fuse(m.feature_scores[members[rows, j]], lam[j])
-        return scores, members >= 0
+        present = members >= 0
+        # one gather from all robots' candidate scores, with a 0 appended for "none"
+        flat = np.concatenate([*fused, _ZERO])
+        offsets = np.cumsum([0] + [len(f) for f in fused[:-1]])
+        return flat[np.where(present, members + offsets, len(flat) - 1)], present
+
+    @staticmethod
+    def _candidate_scores(items: list[RobotMeasurement], lam: FloatArray) -> list[FloatArray]:
+        # d_j of every candidate of every robot j under its feature weights lam[j] (eq. 1)
+        return [np.atleast_1d(_fuse(m.feature_scores, lam[j])) for j, m in enumerate(items)]
 
     def _estimate_from(
         self,
@@ -414,9 +432,10 @@ class TeamFusion:
             ValueError: If the measurements do not match the configuration.
         """
         items = self._check(measurements)
+        fused = self._candidate_scores(items, self._lam)
         priorities = []
-        for j, m in enumerate(items):
-            priority = np.atleast_1d(_fuse(m.feature_scores, self._lam[j])).copy()
+        for m, scores in zip(items, fused, strict=True):
+            priority = scores.copy()
             if m.tracked_index is not None:
                 priority[m.tracked_index] = np.inf
             priorities.append(priority)
@@ -425,7 +444,7 @@ class TeamFusion:
         )
         if self._flag == 0:
             return self._search(items, regions)
-        out = self._track(items, regions)
+        out = self._track(items, regions, fused)
         if not out.decision and self._config.research_on_loss:
             # The track failed (flag is back to 0): search the same frame at once instead
             # of leaving it without a decision until the next one.
@@ -492,7 +511,10 @@ class TeamFusion:
             items, regions, votes, best, votes[best], scores[best] * present[best], trackers
         )
 
-    def _track(self, items: list[RobotMeasurement], regions: Association) -> FusionOutput:
+    def _track(
+        self, items: list[RobotMeasurement], regions: Association, fused: list[FloatArray]
+    ) -> FusionOutput:
+        # ``fused``: every candidate's d_j under the weights at the start of the step.
         # Algorithm 1, lines 16-34.
         cfg = self._config
         omega = self._omega.copy()
@@ -501,8 +523,8 @@ class TeamFusion:
         centres = regions.centres
         distance = np.hypot(*(centres - self._estimate[None, :]).T)
         inside = np.flatnonzero(distance <= cfg.gate_radius_m)
+        scores, present = self._region_scores(items, regions, self._lam, fused)
         if inside.size == 0:
-            scores, present = self._region_scores(items, regions, self._lam)
             votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
             return self._output(items, regions, votes)
@@ -510,7 +532,6 @@ class TeamFusion:
         # tracked boxes of Omega robots (the trackers follow the target), then the one they
         # vote for most, then the nearest to the previous estimate. The nearest region
         # alone can be a stray candidate of one robot next to the target's true region.
-        scores, present = self._region_scores(items, regions, self._lam)
         prior_votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
         tracked = np.zeros(len(centres), dtype=np.int64)
         for j in np.flatnonzero(omega):
@@ -522,12 +543,12 @@ class TeamFusion:
 
         for j in np.flatnonzero(omega):
             if cfg.mode in ("adaptive", "hog", "hs"):
-                self._w[j] = voting_weight(items[j].tracking_confidence)
+                self._w[j] = _voting_weight(items[j].tracking_confidence)
             if cfg.mode in ("adaptive", "single") and members[j] >= 0:
                 feature_scores = items[j].feature_scores[members[j]]
-                previous = self._lam[j]
-                fused = _fuse(feature_scores, previous)
-                self._lam[j] = _update_finite_feature_weights(feature_scores, fused, previous)
+                self._lam[j] = _update_finite_feature_weights(
+                    feature_scores, fused[j][members[j]], self._lam[j]
+                )
 
         scores, present = self._region_scores(items, regions, self._lam)
         votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))

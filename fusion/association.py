@@ -35,6 +35,7 @@ __all__ = [
     "CameraPose",
     "associate",
     "boxes_to_ground",
+    "boxes_to_ground_many",
     "pixels_to_ground",
     "project_points",
 ]
@@ -200,17 +201,31 @@ def pixels_to_ground(
         a non-finite pixel).
     """
     pixels = _points_array(uv, "uv", 2)
+    right, up, forward = pose.basis
+    return _rays_to_ground(pixels, model, right, up, forward, pose.eye, ground_z)
+
+
+def _rays_to_ground(
+    pixels: FloatArray,
+    model: CameraModel,
+    right: FloatArray,
+    up: FloatArray,
+    forward: FloatArray,
+    eye: FloatArray,
+    ground_z: float,
+) -> FloatArray:
+    # pixels_to_ground with the camera basis and eye either one pose's (3,) vectors or one
+    # row per pixel (N, 3): the same element-wise arithmetic, so a batch of several
+    # cameras' pixels gives each row exactly what its own camera's call gives.
     f = model.focal_px
     cx, cy = model.principal_point
-    right, up, forward = pose.basis
     a = (pixels[:, 0] - cx) / f
     b = (pixels[:, 1] - cy) / f
     rays = forward + a[:, None] * right - b[:, None] * up
-    eye = pose.eye
     dz = rays[:, 2]
     meets = (np.abs(dz) > _PARALLEL_EPS) & np.isfinite(dz)
-    t = np.divide(ground_z - eye[2], dz, out=np.full_like(dz, np.nan), where=meets)
-    out = eye[:2] + t[:, None] * rays[:, :2]
+    t = np.divide(ground_z - eye[..., 2], dz, out=np.full_like(dz, np.nan), where=meets)
+    out = eye[..., :2] + t[:, None] * rays[:, :2]
     out[~(meets & (t > 0.0))] = np.nan  # rows that miss the plane ahead of the camera
     return out
 
@@ -230,8 +245,51 @@ def boxes_to_ground(
         World ``(x, y)``, shape (N, 2); NaN rows as in :func:`pixels_to_ground`.
     """
     array = _points_array(boxes, "boxes", 4)
-    bottom_centre = np.stack([array[:, 0] + array[:, 2] / 2.0, array[:, 1] + array[:, 3]], axis=1)
-    return pixels_to_ground(bottom_centre, model, pose, ground_z)
+    return pixels_to_ground(_bottom_centres(array), model, pose, ground_z)
+
+
+def _bottom_centres(boxes: FloatArray) -> FloatArray:
+    return np.stack([boxes[:, 0] + boxes[:, 2] / 2.0, boxes[:, 1] + boxes[:, 3]], axis=1)
+
+
+def boxes_to_ground_many(
+    boxes: Sequence[npt.ArrayLike],
+    model: CameraModel,
+    poses: Sequence[CameraPose],
+    ground_z: float = 0.0,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`boxes_to_ground` for several cameras of the same model in one batch.
+
+    Args:
+        boxes: For each camera j, its boxes ``(x, y, w, h)``, shape (N_j, 4).
+        model: Camera intrinsics (shared).
+        poses: For each camera j, its extrinsics.
+        ground_z: Height of the ground plane in metres.
+
+    Returns:
+        ``(points, eyes)``: every camera's ground points stacked in camera order, shape
+        (sum N_j, 2), row for row equal to each camera's own :func:`boxes_to_ground`; and
+        each row's camera eye ``(x, y, z)``, shape (sum N_j, 3).
+
+    Raises:
+        ValueError: If the numbers of box arrays and poses differ, or on a bad shape.
+    """
+    if len(boxes) != len(poses):
+        raise ValueError(
+            f"boxes and poses must have the same length, got {len(boxes)} and {len(poses)}"
+        )
+    arrays = [_points_array(b, f"boxes[{j}]", 4) for j, b in enumerate(boxes)]
+    counts = [a.shape[0] for a in arrays]
+    if sum(counts) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 3))
+    rows = np.repeat(np.arange(len(arrays)), counts)
+    bases = np.stack([pose.basis for pose in poses])[rows]  # (N, 3, 3): right, up, forward
+    eyes = np.stack([pose.eye for pose in poses])[rows]
+    pixels = _bottom_centres(np.concatenate(arrays))
+    points = _rays_to_ground(
+        pixels, model, bases[:, 0], bases[:, 1], bases[:, 2], eyes, ground_z
+    )
+    return points, eyes
 
 
 @dataclass(frozen=True, eq=False)
@@ -302,38 +360,45 @@ def associate(
                 raise ValueError(f"priorities[{j}] must not contain NaN, got {array!r}")
             prios.append(array)
 
-    order = [
-        (-float(prios[j][i]), j, i)
-        for j, p in enumerate(points)
-        for i in range(p.shape[0])
-        if np.isfinite(p[i]).all()
-    ]
+    # (plain floats: a step has a handful of candidates, and numpy's per-call cost would
+    # dominate; the arithmetic, and np.hypot for the distance, are those of arrays)
+    order = []
+    for j, p in enumerate(points):
+        prio = prios[j].tolist()
+        for i in np.flatnonzero(np.isfinite(p).all(axis=1)).tolist():
+            order.append((-prio[i], j, i))
     order.sort()
+    coords = [p.tolist() for p in points]
 
-    sums: list[FloatArray] = []
+    sums: list[list[float]] = []
     counts: list[int] = []
     rows: list[list[int]] = []
+    hypot = np.hypot
     for _, j, i in order:
-        point = points[j][i]
+        px, py = coords[j][i]
         best, best_distance = -1, math.inf
         for m, row in enumerate(rows):
             if row[j] != -1:
                 continue
-            distance = float(np.hypot(*(sums[m] / counts[m] - point)))
+            c = counts[m]
+            sx, sy = sums[m]
+            distance = float(hypot(sx / c - px, sy / c - py))
             if distance <= radius_m and distance < best_distance:
                 best, best_distance = m, distance
         if best == -1:
-            sums.append(point.copy())
+            sums.append([px, py])
             counts.append(1)
             rows.append([-1] * num_robots)
             best = len(rows) - 1
         else:
-            sums[best] = sums[best] + point
+            s = sums[best]
+            s[0] += px
+            s[1] += py
             counts[best] += 1
         rows[best][j] = i
 
     if rows:
-        centres = np.stack([s / c for s, c in zip(sums, counts, strict=True)])
+        centres = np.array([[sx / c, sy / c] for (sx, sy), c in zip(sums, counts, strict=True)])
         members = np.array(rows, dtype=np.int64)
     else:
         centres = np.zeros((0, 2))

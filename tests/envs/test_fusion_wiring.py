@@ -83,3 +83,31 @@ def test_decision_on_target_means_within_half_a_metre(paper_run):
             d = np.hypot(fusion["estimate_xy"][0] - gt["target_xy"][0],
                          fusion["estimate_xy"][1] - gt["target_xy"][1])
             assert d <= 0.5
+
+
+def test_candidate_points_pushed_behind_the_contact_point_and_batched_alike():
+    from envs.parallel_env import (
+        CONTACT_HEIGHT_M,
+        OBJECT_HALF_DEPTH_M,
+        candidate_points,
+        team_candidate_points,
+    )
+    from fusion import CameraModel, CameraPose, boxes_to_ground
+
+    model = CameraModel(128, 96, 60.0, 0.05, 30.0)
+    poses = [CameraPose((0.0, 0.0, 0.3), 0.0, 20.0), CameraPose((1.0, -1.0, 0.3), 1.5, 20.0)]
+    boxes = [np.array([[54.0, 40.0, 20.0, 30.0], [10.0, 60.0, 8.0, 10.0]]), np.zeros((0, 4)),
+             np.array([[0.0, 50.0, 30.0, 20.0]])]
+    poses.append(poses[0])
+    batched = team_candidate_points(boxes, model, poses)
+    for b, pose, got in zip(boxes, poses, batched, strict=True):
+        np.testing.assert_array_equal(got, candidate_points(b, model, pose))
+        if len(b):
+            near = boxes_to_ground(b, model, pose, ground_z=CONTACT_HEIGHT_M)
+            step = got - near  # along the ground ray, OBJECT_HALF_DEPTH_M long
+            np.testing.assert_allclose(np.hypot(*step.T), OBJECT_HALF_DEPTH_M, atol=1e-12)
+            away = near - np.asarray(pose.eye_xyz[:2])
+            cross = step[:, 0] * away[:, 1] - step[:, 1] * away[:, 0]  # parallel
+            np.testing.assert_allclose(cross, 0.0, atol=1e-12)
+            assert (np.sum(step * away, axis=1) > 0).all()
+    assert batched[1].shape == (0, 2)

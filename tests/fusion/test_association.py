@@ -10,6 +10,7 @@ from fusion import (
     CameraPose,
     associate,
     boxes_to_ground,
+    boxes_to_ground_many,
     pixels_to_ground,
     project_points,
 )
@@ -127,6 +128,29 @@ def test_boxes_to_ground_uses_bottom_centre():
     expected = pixels_to_ground([[2.0, 2.0], [4.0, 2.0]], model, pose)
     np.testing.assert_allclose(boxes_to_ground(boxes, model, pose), expected, atol=1e-12)
     np.testing.assert_allclose(expected, [[1.0, 0.0], [1.0, -2.0]], atol=1e-12)
+
+
+def test_boxes_to_ground_many_equals_each_camera_bit_for_bit():
+    rng = np.random.default_rng(8)
+    poses = [CameraPose((rng.uniform(-2, 2), rng.uniform(-2, 2), 0.3), rng.uniform(-3, 3), 15.0)
+             for _ in range(3)]
+    boxes = [np.column_stack([rng.uniform(0, 150, n), rng.uniform(0, 110, n),
+                              rng.uniform(2, 30, n), rng.uniform(2, 30, n)])
+             for n in (4, 0, 2)]
+    boxes[0][0, 1] = -40.0  # bottom edge above the horizon: a NaN row
+    points, eyes = boxes_to_ground_many(boxes, MODEL, poses, ground_z=0.05)
+    assert points.shape == (6, 2) and eyes.shape == (6, 3)
+    expected = np.vstack([boxes_to_ground(b, MODEL, p, ground_z=0.05)
+                          for b, p in zip(boxes, poses, strict=True)])
+    np.testing.assert_array_equal(points, expected)  # NaN rows in the same places
+    assert np.isnan(points[0]).all()
+    np.testing.assert_array_equal(eyes, np.repeat([p.eye for p in poses], [4, 0, 2], axis=0))
+    empty, no_eyes = boxes_to_ground_many([np.zeros((0, 4))], MODEL, poses[:1])
+    assert empty.shape == (0, 2) and no_eyes.shape == (0, 3)
+    with pytest.raises(ValueError, match="same length"):
+        boxes_to_ground_many(boxes, MODEL, poses[:2])
+    with pytest.raises(ValueError, match=r"boxes\[1\]"):
+        boxes_to_ground_many([boxes[0], np.zeros((2, 3))], MODEL, poses[:2])
 
 
 # ---------------------------------------------------------------- differential tests
@@ -266,6 +290,48 @@ def test_associate_invariants_on_random_scenes():
         for m in range(result.num_regions):
             rows = [points[j][i] for j, i in enumerate(result.members[m]) if i >= 0]
             np.testing.assert_allclose(result.centres[m], np.mean(rows, axis=0), atol=1e-12)
+
+
+def _reference_associate(points, radius_m, priorities):
+    # The greedy clustering of ``associate`` written plainly with arrays (a differential
+    # reference for its float-list implementation).
+    order = sorted((-float(priorities[j][i]), j, i) for j, p in enumerate(points)
+                   for i in range(len(p)) if np.isfinite(p[i]).all())
+    sums, counts, rows = [], [], []
+    for _, j, i in order:
+        point = np.asarray(points[j][i], dtype=np.float64)
+        best, best_d = -1, math.inf
+        for m, row in enumerate(rows):
+            d = float(np.hypot(*(sums[m] / counts[m] - point)))
+            if row[j] == -1 and d <= radius_m and d < best_d:
+                best, best_d = m, d
+        if best == -1:
+            sums.append(point.copy())
+            counts.append(1)
+            rows.append([-1] * len(points))
+            best = len(rows) - 1
+        else:
+            sums[best] = sums[best] + point
+            counts[best] += 1
+        rows[best][j] = i
+    return np.array([s / c for s, c in zip(sums, counts, strict=True)]), np.array(rows)
+
+
+def test_associate_equals_plain_array_reference():
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        points = [rng.uniform(0, 2, size=(rng.integers(0, 5), 2)) for _ in range(3)]
+        for p in points:
+            p[rng.random(len(p)) < 0.15] = np.nan
+        priorities = [np.where(rng.random(len(p)) < 0.2, np.inf, rng.normal(size=len(p)))
+                      for p in points]
+        result = associate(points, radius_m=0.6, priorities=priorities)
+        centres, members = _reference_associate(points, 0.6, priorities)
+        if result.num_regions == 0:
+            assert len(members) == 0
+            continue
+        np.testing.assert_array_equal(result.members, members)
+        np.testing.assert_array_equal(result.centres, centres)  # bit for bit
 
 
 def test_associate_empty_and_validation():
