@@ -26,7 +26,7 @@ from envs.layout import (
     Layout,
     arena_walls,
 )
-from fusion import CameraPose, project_points
+from fusion import CameraPose, project_points_many
 
 FLOOR_RGB = (0.52, 0.52, 0.5)
 WALL_RGB = (0.78, 0.76, 0.72)
@@ -94,6 +94,9 @@ class World:
         self.static = Obstacles(np.vstack([statics.rects, self.walls.rects]), statics.circles)
         self._object_radius = np.array([o.radius_m for o in layout.objects])
         self._moving = [i for i, o in enumerate(layout.objects) if o.path is not None]
+        # objects that robots and moving objects collide with (occluders are walls/boxes in
+        # ``static``), by index
+        self._solid = [i for i, o in enumerate(layout.objects) if not o.is_occluder]
 
     # ---------------------------------------------------------------------------- motion
     def robot_circles(self, skip: int | None = None) -> np.ndarray:
@@ -102,8 +105,7 @@ class World:
         return np.asarray(rows, dtype=np.float64).reshape(-1, 3)
 
     def object_circles(self, skip: int | None = None) -> np.ndarray:
-        keep = [i for i in range(len(self.object_poses)) if i != skip
-                and not self.layout.objects[i].is_occluder]
+        keep = self._solid if skip is None else [i for i in self._solid if i != skip]
         return np.column_stack([self.object_poses[keep, :2], self._object_radius[keep]])
 
     def move_robots(self, commands: np.ndarray) -> np.ndarray:
@@ -184,22 +186,19 @@ class World:
     def visible_fractions(self, poses: list[CameraPose]) -> np.ndarray:
         """``visible_fraction`` for several camera poses at once (one batch of ray casts)."""
         pts = self.target_sample_points()
-        starts, ends, owner = [], [], []
-        for k, pose in enumerate(poses):
-            uv, depth = project_points(pts, self.camera.model, pose)
-            in_view = ((depth > self.cfg.near_m) & (depth < self.cfg.far_m) & (uv[:, 0] >= 0)
-                       & (uv[:, 0] < self.camera.width) & (uv[:, 1] >= 0)
-                       & (uv[:, 1] < self.camera.height))
-            n = int(in_view.sum())
-            if n:
-                starts += [list(pose.eye_xyz)] * n
-                ends += pts[in_view].tolist()
-                owner += [k] * n
+        cfg, camera = self.cfg, self.camera
+        uv, depth = project_points_many(pts, camera.model, poses)  # (K, P, 2), (K, P)
+        in_view = ((depth > cfg.near_m) & (depth < cfg.far_m) & (uv[..., 0] >= 0)
+                   & (uv[..., 0] < camera.width) & (uv[..., 1] >= 0)
+                   & (uv[..., 1] < camera.height))
+        owner, point = np.nonzero(in_view)
         visible = np.zeros(len(poses))
-        if owner:
-            hits = p.rayTestBatch(starts, ends, physicsClientId=self.client)
+        if owner.size:
+            eyes = np.stack([pose.eye for pose in poses])
+            hits = p.rayTestBatch(eyes[owner].tolist(), pts[point].tolist(),
+                                  physicsClientId=self.client)
             target_id = self.body_ids[0]
-            for k, h in zip(owner, hits, strict=True):
+            for k, h in zip(owner.tolist(), hits, strict=True):
                 if h[0] == target_id:
                     visible[k] += 1
         return visible / len(pts)

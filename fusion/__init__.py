@@ -19,6 +19,7 @@ from fusion.association import (
     boxes_to_ground_many,
     pixels_to_ground,
     project_points,
+    project_points_many,
 )
 from fusion.equations import (
     FUSED_SCORE_EPS,
@@ -52,6 +53,7 @@ __all__ = [
     "fuse_features",
     "pixels_to_ground",
     "project_points",
+    "project_points_many",
     "team_vote",
     "update_feature_weights",
     "voting_weight",

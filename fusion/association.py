@@ -38,6 +38,7 @@ __all__ = [
     "boxes_to_ground_many",
     "pixels_to_ground",
     "project_points",
+    "project_points_many",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -172,12 +173,34 @@ def project_points(
         Rows of points not in front of the camera (``depth <= 0``) have NaN pixels.
         Points outside the image or the near/far range are still projected.
     """
+    uv, depth = project_points_many(world_xyz, model, [pose])
+    return uv[0], depth[0]
+
+
+def project_points_many(
+    world_xyz: npt.ArrayLike, model: CameraModel, poses: Sequence[CameraPose]
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`project_points` of the same world points into several cameras at once.
+
+    Args:
+        world_xyz: World points in metres, shape (N, 3).
+        model: Camera intrinsics (shared).
+        poses: K camera poses.
+
+    Returns:
+        ``(uv, depth)`` of shapes (K, N, 2) and (K, N): camera k's row as
+        :func:`project_points` defines it.
+    """
     points = _points_array(world_xyz, "world_xyz", 3)
-    camera = (points - pose.eye) @ pose.basis.T  # columns: right, up, forward
-    depth = camera[:, 2]
+    if not poses:
+        return np.zeros((0, points.shape[0], 2)), np.zeros((0, points.shape[0]))
+    eyes = np.stack([pose.eye for pose in poses])
+    bases = np.stack([pose.basis for pose in poses])
+    camera = (points[None] - eyes[:, None]) @ bases.transpose(0, 2, 1)  # right, up, forward
+    depth = camera[..., 2]
     f = model.focal_px
     cx, cy = model.principal_point
-    uv = np.full((points.shape[0], 2), np.nan)
+    uv = np.full(camera.shape[:2] + (2,), np.nan)
     ahead = depth > 0.0
     uv[ahead, 0] = cx + f * camera[ahead, 0] / depth[ahead]
     uv[ahead, 1] = cy - f * camera[ahead, 1] / depth[ahead]

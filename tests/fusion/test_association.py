@@ -13,6 +13,7 @@ from fusion import (
     boxes_to_ground_many,
     pixels_to_ground,
     project_points,
+    project_points_many,
 )
 
 # Non-square on purpose, so a swapped width/height shows.
@@ -128,6 +129,22 @@ def test_boxes_to_ground_uses_bottom_centre():
     expected = pixels_to_ground([[2.0, 2.0], [4.0, 2.0]], model, pose)
     np.testing.assert_allclose(boxes_to_ground(boxes, model, pose), expected, atol=1e-12)
     np.testing.assert_allclose(expected, [[1.0, 0.0], [1.0, -2.0]], atol=1e-12)
+
+
+def test_project_points_many_equals_each_camera():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-3, 3, size=(7, 3))
+    poses = [CameraPose((rng.uniform(-1, 1), rng.uniform(-1, 1), 0.4), rng.uniform(-3, 3), 10.0)
+             for _ in range(3)]
+    uv, depth = project_points_many(points, MODEL, poses)
+    assert uv.shape == (3, 7, 2) and depth.shape == (3, 7)
+    for k, pose in enumerate(poses):
+        one_uv, one_depth = project_points(points, MODEL, pose)
+        np.testing.assert_array_equal(uv[k], one_uv)  # NaN (behind the camera) alike
+        np.testing.assert_array_equal(depth[k], one_depth)
+    assert (depth <= 0).any() and np.isnan(uv[depth <= 0]).all()
+    none_uv, none_depth = project_points_many(points, MODEL, [])
+    assert none_uv.shape == (0, 7, 2) and none_depth.shape == (0, 7)
 
 
 def test_boxes_to_ground_many_equals_each_camera_bit_for_bit():
