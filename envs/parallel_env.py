@@ -408,11 +408,14 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """Ground truth for robot ``j`` (evaluation and reward only, never an agent input)."""
         world = self._world
         seg = self._frames[j].seg
-        target = (seg == world.body_ids[0]).view(np.uint8)
-        pixels = cv2.countNonZero(target)
-        box = cv2.boundingRect(target) if pixels else None
+        present = _ids_present(seg)
+        pixels, box = 0, None
+        if world.body_ids[0] in present:  # (the mask pass only for frames with the target)
+            target = (seg == world.body_ids[0]).view(np.uint8)
+            pixels = cv2.countNonZero(target)
+            box = cv2.boundingRect(target)
         names = world.object_names
-        in_view = tuple(sorted(names[i] for i in _ids_present(seg) if i in names))
+        in_view = tuple(sorted(names[i] for i in present if i in names))
         tx, ty, tyaw = world.object_poses[0]
         return {
             "target_xy": (float(tx), float(ty)),
