@@ -75,7 +75,8 @@ from fusion.equations import (
 # finite float64 (validated RobotMeasurement scores, its own weights), and the checks of
 # the public functions cost more than the arithmetic on a step's few candidates.
 _fuse = _team_vote = _weighted_sum_of_finite
-_ZERO = np.zeros(1)
+_ZERO = np.zeros(1)  # the score of "no candidate" in the regions' gather
+_ZERO.setflags(write=False)
 
 
 def _voting_weight(confidence: float) -> float:
