@@ -52,10 +52,14 @@ def team_candidate_points(boxes: list[np.ndarray], camera_model, poses) -> list[
     ``poses[j]``) in one batch; each robot's rows equal its own call's."""
     near, eyes = boxes_to_ground_many(boxes, camera_model, poses, ground_z=CONTACT_HEIGHT_M)
     direction = near - eyes[:, :2]
-    dist = np.linalg.norm(direction, axis=1, keepdims=True)
+    dist = np.sqrt((direction * direction).sum(axis=1, keepdims=True))  # (as np.linalg.norm)
     with np.errstate(invalid="ignore", divide="ignore"):
         points = near + OBJECT_HALF_DEPTH_M * direction / dist
-    return np.split(points, np.cumsum([len(b) for b in boxes])[:-1])
+    out, start = [], 0
+    for b in boxes:
+        out.append(points[start:start + len(b)])
+        start += len(b)
+    return out
 
 
 def _ids_present(seg: np.ndarray) -> list[int]:

@@ -253,6 +253,37 @@ def _rays_to_ground(
     return out
 
 
+# Batches of at most this many boxes take the plain-float path of boxes_to_ground_many (a
+# step's few candidates: numpy's per-call cost would dominate); larger ones the array path.
+# Both give the same numbers, bit for bit (tests/fusion/test_association.py).
+_SMALL_BATCH = 32
+
+
+def _ground_point(
+    u: float,
+    v: float,
+    f: float,
+    cx: float,
+    cy: float,
+    basis: list[list[float]],
+    eye: list[float],
+    ground_z: float,
+) -> tuple[float, float]:
+    # _rays_to_ground of one pixel in plain floats: the same operations in the same order
+    (rx, ry, rz), (ux, uy, uz), (fx, fy, fz) = basis
+    a = (u - cx) / f
+    b = (v - cy) / f
+    dx = fx + a * rx - b * ux
+    dy = fy + a * ry - b * uy
+    dz = fz + a * rz - b * uz
+    if not (abs(dz) > _PARALLEL_EPS and math.isfinite(dz)):
+        return math.nan, math.nan
+    t = (ground_z - eye[2]) / dz
+    if not t > 0.0:  # (also NaN)
+        return math.nan, math.nan
+    return eye[0] + t * dx, eye[1] + t * dy
+
+
 def boxes_to_ground(
     boxes: npt.ArrayLike, model: CameraModel, pose: CameraPose, ground_z: float = 0.0
 ) -> FloatArray:
@@ -305,6 +336,16 @@ def boxes_to_ground_many(
     counts = [a.shape[0] for a in arrays]
     if sum(counts) == 0:
         return np.zeros((0, 2)), np.zeros((0, 3))
+    if sum(counts) <= _SMALL_BATCH:
+        f = model.focal_px
+        cx, cy = model.principal_point
+        points, eye_rows = [], []
+        for array, pose in zip(arrays, poses, strict=True):
+            basis, eye = pose.basis.tolist(), pose.eye.tolist()
+            for x, y, w, h in array.tolist():
+                points.append(_ground_point(x + w / 2.0, y + h, f, cx, cy, basis, eye, ground_z))
+                eye_rows.append(eye)
+        return np.array(points, dtype=np.float64), np.array(eye_rows, dtype=np.float64)
     rows = np.repeat(np.arange(len(arrays)), counts)
     bases = np.stack([pose.basis for pose in poses])[rows]  # (N, 3, 3): right, up, forward
     eyes = np.stack([pose.eye for pose in poses])[rows]

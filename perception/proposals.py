@@ -112,19 +112,32 @@ class ProposalExtractor:
         if self._sky_can_pass:
             sky = cv2.inRange(image, (cfg.sky_level,) * 3, (255, 255, 255))
             cv2.bitwise_and(fg, cv2.bitwise_not(sky), dst=fg)
+        # The per-pixel work below runs inside the foreground's bounding rectangle (about a
+        # sixth of a typical frame); the sector masks are zero outside it, as they would be
+        # if computed on the whole image.
+        fx, fy, fw, fh = cv2.boundingRect(fg)
+        if fw == 0:
+            return np.zeros((0, 4))
+        if fw == 1 and fh == 1:  # (OpenCV's compare takes a 1 x 1 array for a scalar)
+            fx, fw = min(fx, w - 2), 2
+        inside = (slice(fy, fy + fh), slice(fx, fx + fw))
         # 1 + hue sector where foreground, 0 elsewhere (fg is 0 or 255).
-        labels = cv2.bitwise_and(cv2.LUT(cv2.extractChannel(hsv, 0), self._sector_lut), fg)
+        labels = cv2.bitwise_and(
+            cv2.LUT(cv2.extractChannel(hsv[inside], 0), self._sector_lut), fg[inside])
+        mask = np.zeros((h, w), dtype=np.uint8)
+        sector = mask[inside]  # a view: the compares write into the whole-image mask
         pad = cfg.close_px  # the closing never reaches this far past the sector's pixels
         found, origins = [], []
         for b in range(cfg.hue_bins):
             # (a compare and a count per sector cost less than one histogram of the
             # mostly-zero label image, and the sector's mask is needed anyway)
-            mask = cv2.compare(labels, b + 1, cv2.CMP_EQ)
-            if cv2.countNonZero(mask) < cfg.min_area_px:
+            cv2.compare(labels, b + 1, cv2.CMP_EQ, dst=sector)
+            if cv2.countNonZero(sector) < cfg.min_area_px:
                 continue
             # Work on the sector's bounding rectangle plus a margin: the closing and the
             # components are the same as on the whole image, at a fraction of the cost.
-            rx, ry, rw, rh = cv2.boundingRect(mask)
+            rx, ry, rw, rh = cv2.boundingRect(sector)
+            rx, ry = rx + fx, ry + fy
             # (even origin: the labelling scans 2x2 blocks, so the component order, which
             # breaks ties between equal areas, stays that of the whole image)
             x0, y0 = max(rx - pad, 0) & ~1, max(ry - pad, 0) & ~1

@@ -162,6 +162,14 @@ def test_boxes_to_ground_many_equals_each_camera_bit_for_bit():
     np.testing.assert_array_equal(points, expected)  # NaN rows in the same places
     assert np.isnan(points[0]).all()
     np.testing.assert_array_equal(eyes, np.repeat([p.eye for p in poses], [4, 0, 2], axis=0))
+    # the plain-float path (small batches, above) and the array path (large ones) agree
+    many = [np.column_stack([rng.uniform(-20, 170, n), rng.uniform(-60, 130, n),
+                             rng.uniform(1, 40, n), rng.uniform(1, 40, n)]) for n in (15, 20, 5)]
+    big, _ = boxes_to_ground_many(many, MODEL, poses, ground_z=0.05)
+    small = np.vstack([boxes_to_ground_many([b[i:i + 1]], MODEL, [p], ground_z=0.05)[0]
+                       for b, p in zip(many, poses, strict=True) for i in range(len(b))])
+    assert np.isnan(big).any() and not np.isnan(big).all()
+    np.testing.assert_array_equal(big, small)
     empty, no_eyes = boxes_to_ground_many([np.zeros((0, 4))], MODEL, poses[:1])
     assert empty.shape == (0, 2) and no_eyes.shape == (0, 3)
     with pytest.raises(ValueError, match="same length"):

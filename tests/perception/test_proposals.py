@@ -48,6 +48,17 @@ def test_background_only_gives_no_box_and_input_is_the_image_only():
     assert params == ["self", "image"]
 
 
+@pytest.mark.parametrize("corner", [(0, 0), (95, 127), (40, 60)])
+def test_a_lone_foreground_pixel_gives_no_box(corner):
+    # (the foreground's bounding rectangle is then 1 x 1, which OpenCV's compare would
+    # take for a scalar)
+    img = np.full((96, 128, 3), (130, 130, 128), dtype=np.uint8)
+    img[corner] = (220, 20, 20)
+    assert ProposalExtractor()(img).shape == (0, 4)
+    img[corner[0], min(corner[1] + 1, 127)] = (220, 20, 20)  # 1 x 2
+    assert ProposalExtractor()(img).shape == (0, 4)
+
+
 def test_bad_input_and_config():
     with pytest.raises(ValueError, match="image must be"):
         ProposalExtractor()(np.zeros((10, 10), np.uint8))
