@@ -69,8 +69,10 @@ def _ids_present(seg: np.ndarray) -> list[int]:
         return []
     if top < 63:
         # One bit per id (bit id + 1; bit 0 is "no body"), OR-ed over the image: no
-        # histogram, whose repeated increments of the same few bins serialise.
-        bits = int(np.bitwise_or.reduce(np.left_shift(1, seg + 1, dtype=np.int64), axis=None))
+        # histogram, whose repeated increments of the same few bins serialise. (32-bit
+        # words while they hold every id: half the memory traffic.)
+        word = np.int32 if top < 31 else np.int64
+        bits = int(np.bitwise_or.reduce(np.left_shift(1, seg + 1, dtype=word), axis=None))
         return [i for i in range(top + 1) if bits >> (i + 1) & 1]
     if top < 255:  # a 256-bin histogram of a uint8 copy is several times faster than bincount
         small = seg.astype(np.uint8)  # -1 (no body) becomes 255, which is not counted

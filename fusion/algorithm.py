@@ -79,10 +79,6 @@ _ZERO = np.zeros(1)  # the score of "no candidate" in the regions' gather
 _ZERO.setflags(write=False)
 
 
-def _voting_weight(confidence: float) -> float:
-    # fusion.voting_weight (eq. 11) of one validated, finite T_j, without the NaN check
-    return float(_log_odds_weight(np.float64(confidence), MAX_CONFIDENCE))
-
 __all__ = [
     "FEATURE_HOG",
     "FEATURE_HS",
@@ -398,8 +394,11 @@ class TeamFusion:
         present = members >= 0
         # one gather from all robots' candidate scores, with a 0 appended for "none"
         flat = np.concatenate([*fused, _ZERO])
-        offsets = np.cumsum([0] + [len(f) for f in fused[:-1]])
-        return flat[np.where(present, members + offsets, len(flat) - 1)], present
+        offsets, start = [], 0
+        for f in fused:
+            offsets.append(start)
+            start += len(f)
+        return flat[np.where(present, members + np.array(offsets), len(flat) - 1)], present
 
     @staticmethod
     def _candidate_scores(items: list[RobotMeasurement], lam: FloatArray) -> list[FloatArray]:
@@ -542,14 +541,19 @@ class TeamFusion:
         region = int(inside[order[0]])
         members = regions.members[region]
 
-        for j in np.flatnonzero(omega):
-            if cfg.mode in ("adaptive", "hog", "hs"):
-                self._w[j] = _voting_weight(items[j].tracking_confidence)
-            if cfg.mode in ("adaptive", "single") and members[j] >= 0:
-                feature_scores = items[j].feature_scores[members[j]]
-                self._lam[j] = _update_finite_feature_weights(
-                    feature_scores, fused[j][members[j]], self._lam[j]
-                )
+        # eqs. (11) and (15) for the robots of Omega, as one batch each (element-wise, so
+        # each robot gets what its own call would give)
+        voters = np.flatnonzero(omega).tolist()
+        if voters and cfg.mode in ("adaptive", "hog", "hs"):
+            confidences = np.array([items[j].tracking_confidence for j in voters])
+            self._w[voters] = _log_odds_weight(confidences, MAX_CONFIDENCE)
+        seen = [j for j in voters if members[j] >= 0]
+        if seen and cfg.mode in ("adaptive", "single"):
+            feature_scores = np.array([items[j].feature_scores[members[j]] for j in seen])
+            previous = np.array([fused[j][members[j]] for j in seen])
+            self._lam[seen] = _update_finite_feature_weights(
+                feature_scores, previous, self._lam[seen]
+            )
 
         scores, present = self._region_scores(items, regions, self._lam)
         votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))

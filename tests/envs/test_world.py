@@ -131,8 +131,8 @@ def test_ids_present_matches_numpy_unique_on_every_path():
     from envs.parallel_env import _ids_present
 
     rng = np.random.default_rng(3)
-    # bit mask (top < 63), uint8 histogram (top < 255), bincount
-    for top in (0, 7, 61, 62, 63, 64, 254, 255, 300, 1000):
+    # 32-bit mask (top < 31), 64-bit mask (top < 63), uint8 histogram (top < 255), bincount
+    for top in (0, 7, 29, 30, 31, 32, 61, 62, 63, 64, 254, 255, 300, 1000):
         for sparse in (False, True):
             seg = rng.integers(-1, top + 1, (24, 32)).astype(np.int32)
             if sparse:  # a few ids only, one of them the top one
