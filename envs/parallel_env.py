@@ -89,6 +89,9 @@ AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
 _MATES = np.array([[m for m in range(NUM_ROBOTS) if m != j] for j in range(NUM_ROBOTS)])
 _MATE_COLUMNS = {q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
                  for q in ("dx", "dy", "cos_rel_yaw", "sin_rel_yaw", "in_omega")}
+# The observation columns of a box: (visible, cx, cy, w, h), for "box" and "cand".
+_BOX_COLUMNS = {p: tuple(obs_table.INDEX[f"{p}_{q}"] for q in ("visible", "cx", "cy", "w", "h"))
+                for p in ("box", "cand")}
 
 
 class MultiRobotTrackingEnv(ParallelEnv):
@@ -228,11 +231,13 @@ class MultiRobotTrackingEnv(ParallelEnv):
             if arr.shape != (2,):
                 raise ValueError(f"action of {agent} must have shape (2,) (forward speed, turn "
                                  f"rate), got shape {arr.shape}")
-            arr = arr.astype(np.float64)
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"action of {agent} must be finite, got {arr.tolist()}")
-            out[j] = np.clip(arr, -1.0, 1.0)
-        return out
+            out[j] = arr  # (as float64)
+        finite = np.isfinite(out)
+        if not finite.all():
+            j = int(np.flatnonzero(~finite.all(axis=1))[0])
+            raise ValueError(f"action of {self.possible_agents[j]} must be finite, got "
+                             f"{out[j].tolist()}")
+        return np.clip(out, -1.0, 1.0, out=out)
 
     def step(self, actions: dict[str, np.ndarray]):
         commands = self.validate_actions(actions)
@@ -378,14 +383,14 @@ class MultiRobotTrackingEnv(ParallelEnv):
 
     def _box_fields(self, v: np.ndarray, prefix: str, box: Any) -> None:
         """``{prefix}_visible`` = 1 and the box's centre and size relative to the image."""
-        ix = obs_table.INDEX
         cfg = self.config
         bx, by, bw, bh = box
-        v[ix[f"{prefix}_visible"]] = 1.0
-        v[ix[f"{prefix}_cx"]] = (bx + bw / 2) / cfg.image_width
-        v[ix[f"{prefix}_cy"]] = (by + bh / 2) / cfg.image_height
-        v[ix[f"{prefix}_w"]] = bw / cfg.image_width
-        v[ix[f"{prefix}_h"]] = bh / cfg.image_height
+        visible, cx, cy, w, h = _BOX_COLUMNS[prefix]
+        v[visible] = 1.0
+        v[cx] = (bx + bw / 2) / cfg.image_width
+        v[cy] = (by + bh / 2) / cfg.image_height
+        v[w] = bw / cfg.image_width
+        v[h] = bh / cfg.image_height
 
     def decided_box(self, j: int) -> tuple[float, float, float, float] | None:
         """Robot ``j``'s box on the team's decided region (its tracked box while tracking)."""

@@ -173,8 +173,11 @@ class World:
         x, y, yaw = self.object_poses[0]
         c, s = np.cos(yaw), np.sin(yaw)
         pts = TARGET_SAMPLE_POINTS
-        return np.column_stack([x + c * pts[:, 0] - s * pts[:, 1],
-                                y + s * pts[:, 0] + c * pts[:, 1], pts[:, 2]])
+        out = np.empty_like(pts)
+        out[:, 0] = x + c * pts[:, 0] - s * pts[:, 1]
+        out[:, 1] = y + s * pts[:, 0] + c * pts[:, 1]
+        out[:, 2] = pts[:, 2]
+        return out
 
     def visible_fraction(self, j: int, pose: CameraPose | None = None) -> float:
         """Ground truth: fraction of the target's sample points inside robot ``j``'s view

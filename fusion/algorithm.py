@@ -224,7 +224,7 @@ class RobotMeasurement:
             raise ValueError(f"boxes must be finite with w, h >= 0, got {boxes!r}")
         if scores.ndim != 2 or scores.shape[0] != n or scores.shape[1] < 1:
             raise ValueError(f"feature_scores must have shape ({n}, K>=1), got {scores.shape}")
-        if not (np.isfinite(scores).all() and (np.abs(scores) <= 1.0).all()):
+        if not (np.abs(scores) <= 1.0).all():  # (NaN and inf fail too)
             raise ValueError(f"feature_scores must be finite and in [-1, 1], got {scores!r}")
         if ground.shape != (n, 2):
             raise ValueError(f"ground_xy must have shape ({n}, 2), got shape {ground.shape}")

@@ -202,8 +202,11 @@ def project_points_many(
     cx, cy = model.principal_point
     uv = np.full(camera.shape[:2] + (2,), np.nan)
     ahead = depth > 0.0
-    uv[ahead, 0] = cx + f * camera[ahead, 0] / depth[ahead]
-    uv[ahead, 1] = cy - f * camera[ahead, 1] / depth[ahead]
+    u, v = uv[..., 0], uv[..., 1]  # u = cx + f x / depth, v = cy - f y / depth where ahead
+    np.divide(f * camera[..., 0], depth, out=u, where=ahead)
+    u += cx
+    np.divide(f * camera[..., 1], depth, out=v, where=ahead)
+    np.subtract(cy, v, out=v)
     return uv, depth
 
 
@@ -426,13 +429,14 @@ def associate(
 
     # (plain floats: a step has a handful of candidates, and numpy's per-call cost would
     # dominate; the arithmetic, and np.hypot for the distance, are those of arrays)
-    order = []
-    for j, p in enumerate(points):
-        prio = prios[j].tolist()
-        for i in np.flatnonzero(np.isfinite(p).all(axis=1)).tolist():
-            order.append((-prio[i], j, i))
-    order.sort()
     coords = [p.tolist() for p in points]
+    order = []
+    for j, rows_j in enumerate(coords):
+        prio = prios[j].tolist()
+        for i, (x, y) in enumerate(rows_j):
+            if math.isfinite(x) and math.isfinite(y):
+                order.append((-prio[i], j, i))
+    order.sort()
 
     sums: list[list[float]] = []
     counts: list[int] = []

@@ -526,8 +526,9 @@ def test_config_single_feature_modes_need_two_features():
 
 
 def test_measurement_validation():
-    with pytest.raises(ValueError, match="feature_scores"):
-        see([TARGET], [1.5, 0.0])
+    for bad in (1.5, -1.01, np.nan, np.inf, -np.inf):
+        with pytest.raises(ValueError, match="feature_scores"):
+            see([TARGET], [bad, 0.0])
     with pytest.raises(ValueError, match="tracked_index"):
         see([TARGET], [0.5, 0.0], tracked=1)
     with pytest.raises(ValueError, match="tracking_confidence"):
