@@ -476,9 +476,9 @@ class TeamFusion:
             voting_weights=_readonly(self._w),
             feature_weights=_readonly(self._lam),
             fused_scores=_readonly(np.zeros(num_robots) if fused is None else fused),
-            region_centres=_readonly(regions.centres),
+            region_centres=regions.centres,  # (read-only already, as associate returns it)
             region_votes=_readonly(region_votes),
-            region_members=_readonly(regions.members, np.int64),
+            region_members=regions.members,  # (read-only int64 already)
             target_box_index=_readonly(box_index, np.int64),
             start_tracking=tuple(
                 bool(s) for s in (np.zeros(num_robots, bool) if start is None else start)
@@ -489,7 +489,8 @@ class TeamFusion:
         # Algorithm 1, lines 4-15.
         cfg = self._config
         self.reset()
-        sees = np.array([bool(np.isfinite(m.ground_xy).all(axis=1).any()) for m in items])
+        sees = np.array([any(math.isfinite(x) and math.isfinite(y) for x, y in m.ground_xy.tolist())
+                         for m in items])
         omega = self._allowed & sees
         self._omega = omega.copy()
         scores, present = self._region_scores(items, regions, self._lam)

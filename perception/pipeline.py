@@ -192,14 +192,14 @@ class RobotPerception:
         if scores[-2].sum() >= scores[-1].sum() + self.reanchor_margin:
             # (proposals are >= min_side_px >= MIN_BOX_SIZE_PX: always trackable)
             self.tracker.init(image, tuple(float(v) for v in boxes[-2]))
-            keep = np.r_[0:len(boxes) - 2, len(boxes) - 2]
+            keep = slice(0, len(boxes) - 1)  # every row but the KCF box
         else:
             if self._learn_pending:  # the rest of the KCF update
                 self.tracker.learn(image)
-            keep = np.r_[0:len(boxes) - 2, len(boxes) - 1]
+            keep = [*range(len(boxes) - 2), len(boxes) - 1]  # every row but the proposal
         self._learn_pending = False
         self.stage_seconds["kcf"] += perf_counter() - t0
-        return boxes[keep], scores[keep]
+        return boxes[keep].copy(), scores[keep].copy()
 
 
 def measure_team(
