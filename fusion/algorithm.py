@@ -384,18 +384,18 @@ class TeamFusion:
         items: list[RobotMeasurement],
         regions: Association,
         lam: FloatArray,
-        fused: list[FloatArray] | None = None,
+        candidate_scores: list[FloatArray] | None = None,
     ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         # d_j(z) of every region and robot (eq. 1), 0 where robot j has no candidate in z.
-        # ``fused``: every candidate's d_j under ``lam`` when the caller has it already.
-        if fused is None:
-            fused = self._candidate_scores(items, lam)
+        # ``candidate_scores``: every candidate's d_j under ``lam``, when the caller has it.
+        if candidate_scores is None:
+            candidate_scores = self._candidate_scores(items, lam)
         members = regions.members
         present = members >= 0
         # one gather from all robots' candidate scores, with a 0 appended for "none"
-        flat = np.concatenate([*fused, _ZERO])
+        flat = np.concatenate([*candidate_scores, _ZERO])
         offsets, start = [], 0
-        for f in fused:
+        for f in candidate_scores:
             offsets.append(start)
             start += len(f)
         return flat[np.where(present, members + np.array(offsets), len(flat) - 1)], present
@@ -432,9 +432,9 @@ class TeamFusion:
             ValueError: If the measurements do not match the configuration.
         """
         items = self._check(measurements)
-        fused = self._candidate_scores(items, self._lam)
+        candidate_scores = self._candidate_scores(items, self._lam)
         priorities = []
-        for m, scores in zip(items, fused, strict=True):
+        for m, scores in zip(items, candidate_scores, strict=True):
             priority = scores.copy()
             if m.tracked_index is not None:
                 priority[m.tracked_index] = np.inf
@@ -444,7 +444,7 @@ class TeamFusion:
         )
         if self._flag == 0:
             return self._search(items, regions)
-        out = self._track(items, regions, fused)
+        out = self._track(items, regions, candidate_scores)
         if not out.decision and self._config.research_on_loss:
             # The track failed (flag is back to 0): search the same frame at once instead
             # of leaving it without a decision until the next one.
@@ -513,9 +513,13 @@ class TeamFusion:
         )
 
     def _track(
-        self, items: list[RobotMeasurement], regions: Association, fused: list[FloatArray]
+        self,
+        items: list[RobotMeasurement],
+        regions: Association,
+        candidate_scores: list[FloatArray],
     ) -> FusionOutput:
-        # ``fused``: every candidate's d_j under the weights at the start of the step.
+        # ``candidate_scores``: every candidate's d_j under the weights at the start of the
+        # step (what the association's priorities were made of).
         # Algorithm 1, lines 16-34.
         cfg = self._config
         omega = self._omega.copy()
@@ -524,7 +528,7 @@ class TeamFusion:
         centres = regions.centres
         distance = np.hypot(*(centres - self._estimate[None, :]).T)
         inside = np.flatnonzero(distance <= cfg.gate_radius_m)
-        scores, present = self._region_scores(items, regions, self._lam, fused)
+        scores, present = self._region_scores(items, regions, self._lam, candidate_scores)
         if inside.size == 0:
             votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
@@ -551,9 +555,9 @@ class TeamFusion:
         seen = [j for j in voters if members[j] >= 0]
         if seen and cfg.mode in ("adaptive", "single"):
             feature_scores = np.array([items[j].feature_scores[members[j]] for j in seen])
-            previous = np.array([fused[j][members[j]] for j in seen])
+            fused_before = np.array([candidate_scores[j][members[j]] for j in seen])
             self._lam[seen] = _update_finite_feature_weights(
-                feature_scores, previous, self._lam[seen]
+                feature_scores, fused_before, self._lam[seen]
             )
 
         scores, present = self._region_scores(items, regions, self._lam)
