@@ -55,6 +55,8 @@ METRIC_KEYS = (
     "box_frames",
     "collisions",
     "mean_reward",
+    "mean_omega_size",
+    "unseen_outside_omega",
 )
 
 
@@ -127,6 +129,9 @@ class EpisodeTotals:
     centre_errors_px: tuple[float, ...]
     collisions: int
     sum_reward: float
+    sum_omega_size: int = 0
+    outside_omega: int = 0
+    unseen_outside_omega: int = 0
 
 
 class EpisodeAccumulator:
@@ -155,6 +160,9 @@ class EpisodeAccumulator:
         self._errors: list[float] = []
         self._collisions = 0
         self._sum_reward = 0.0
+        self._sum_omega = 0
+        self._outside = 0
+        self._unseen_outside = 0
 
     def add(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
         """Add one step: ``infos[agent]`` with ``ground_truth``, ``fusion``, ``collided``."""
@@ -178,6 +186,13 @@ class EpisodeAccumulator:
                 tx, ty = truth[0]["target_xy"]
                 self._on_target_steps += 1
                 self._sum_loc_err += math.hypot(ex - tx, ey - ty)
+                # who votes on the true target, and whether those who do not could see it
+                omega = [bool(o) for o in fusion["omega"]]
+                self._sum_omega += sum(omega)
+                for member, t in zip(omega, truth, strict=True):
+                    if not member:
+                        self._outside += 1
+                        self._unseen_outside += t["visible_fraction"] <= 0
             if self._first_lock_s is None:
                 self._first_lock_s = round(self._steps * self.dt_s, 9)  # no 0.30000000000000004
         for j, t in enumerate(truth):
@@ -206,6 +221,9 @@ class EpisodeAccumulator:
             centre_errors_px=tuple(self._errors),
             collisions=self._collisions,
             sum_reward=self._sum_reward,
+            sum_omega_size=self._sum_omega,
+            outside_omega=self._outside,
+            unseen_outside_omega=self._unseen_outside,
         )
 
     def metrics(self) -> dict[str, Any]:
@@ -246,6 +264,11 @@ def summarise(episodes: Sequence[EpisodeTotals]) -> dict[str, Any]:
     - ``box_frames``: the number of those frames.
     - ``collisions``: blocked robot moves (robot-steps).
     - ``mean_reward``: mean team reward per step.
+    - ``mean_omega_size``: over the steps with an on-target decision, the mean number of
+      robots in Omega (the robots whose votes make V).
+    - ``unseen_outside_omega``: over the robots outside Omega on those steps, the fraction
+      that does not see the target at all (``visible_fraction`` 0): where V is lost to
+      where the robots are rather than to what they perceive.
     """
     if not episodes:
         raise ValueError("summarise needs at least one episode")
@@ -270,6 +293,10 @@ def summarise(episodes: Sequence[EpisodeTotals]) -> dict[str, Any]:
         "box_frames": len(ious),
         "collisions": sum(e.collisions for e in episodes),
         "mean_reward": _ratio(sum(e.sum_reward for e in episodes), steps),
+        "mean_omega_size": _ratio(sum(e.sum_omega_size for e in episodes), on_target_steps),
+        "unseen_outside_omega": _ratio(
+            sum(e.unseen_outside_omega for e in episodes), sum(e.outside_omega for e in episodes)
+        ),
     }
 
 

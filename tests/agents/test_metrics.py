@@ -85,9 +85,11 @@ def _info(
     target_xy=(0.0, 0.0),
     collided=(False, False, False),
     reward=0.0,
+    omega=(False, False, False),
 ):
     """Three robots' infos of one step, in the env's layout (only the fields used)."""
-    fusion = {"V": V, "decision": decision, "estimate_xy": estimate, "boxes": pred_boxes}
+    fusion = {"V": V, "decision": decision, "estimate_xy": estimate, "boxes": pred_boxes,
+              "omega": omega}
     return {
         f"robot_{j}": {
             "ground_truth": {
@@ -145,6 +147,7 @@ def _four_steps():
             V=1.0,
             estimate=(0.3, 0.4),
             reward=0.3,
+            omega=(True, False, True),
         ),
         # 4: on target, estimate 1 m off; robot_1's box overlaps by 1/7, centres 7.07 px.
         _info(
@@ -159,6 +162,7 @@ def _four_steps():
             target_xy=(1.0, 1.0),
             collided=(False, True, True),
             reward=0.1,
+            omega=(False, True, False),
         ),
     ]
 
@@ -188,6 +192,10 @@ def test_accumulator_on_a_four_step_episode():
     assert row["precision_20px"] == pytest.approx(2 / 4)
     assert row["collisions"] == 3
     assert row["mean_reward"] == pytest.approx((-0.1 - 0.5 + 0.3 + 0.1) / 4)
+    # On-target steps 3 and 4: Omega of 2 and 1 robots; outside it robot_1 in step 3 (sees
+    # the target) and robots 0 and 2 in step 4 (do not).
+    assert row["mean_omega_size"] == pytest.approx(1.5)
+    assert row["unseen_outside_omega"] == pytest.approx(2 / 3)
 
 
 def test_accumulator_without_any_lock_or_visible_target():
@@ -198,6 +206,7 @@ def test_accumulator_without_any_lock_or_visible_target():
     row = _accumulate([step, step]).metrics()
     assert row["steps"] == 2
     assert row["team_accuracy"] is None
+    assert row["mean_omega_size"] is None and row["unseen_outside_omega"] is None
     assert row["localization_error_m"] is None
     assert row["time_to_first_lock_s"] is None
     assert row["lock_fraction"] == 0.0
