@@ -71,8 +71,9 @@ from fusion.equations import (
     _weighted_sum_of_finite,
 )
 
-# Eqs. (1), (2) and (15) without input checks: every array the state machine passes is
-# finite float64 (validated RobotMeasurement scores, its own weights), and the checks of
+# Eqs. (1), (2), (11) and (15) without input checks (eq. 11 is ``_log_odds_weight`` with
+# the cap of ``voting_weight``): every array the state machine passes is finite float64
+# (validated RobotMeasurement scores and confidences, its own weights), and the checks of
 # the public functions cost more than the arithmetic on a step's few candidates.
 _fuse = _team_vote = _weighted_sum_of_finite
 _ZERO = np.zeros(1)  # the score of "no candidate" in the regions' gather
