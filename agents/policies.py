@@ -27,7 +27,9 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from envs.observations import INDEX
+from envs.observations import FREE_MAX_RANGE_M, FREE_SECTORS, INDEX
+
+_FREE_COLUMNS = [INDEX[f"free_range_{k}"] for k in range(FREE_SECTORS)]
 
 Observations = Mapping[str, np.ndarray]
 Actions = dict[str, np.ndarray]
@@ -135,13 +137,19 @@ class HeuristicPolicy:
       decision (V < sigma) becomes one.
     - **follow** (shared estimate, or one remembered from the last ``memory_steps`` steps):
       keep a stand-off distance from the estimate, spread around it so the three views
-      differ, stay clear of teammates, and keep the estimate within the camera's view.
+      differ, stay clear of teammates and of the obstacles the camera sees ahead, and keep
+      the estimate within the camera's view.
 
     The follow mode builds a desired velocity in the robot's own frame from three parts:
     radial (toward/away from the estimate to reach ``standoff_m``), tangential (around the
     estimate, away from teammates that are less than 120 degrees away in angle around it,
-    so the three settle about 120 degrees apart) and teammate repulsion (closer than
-    ``mate_clearance_m``). A unicycle cannot move sideways, so it drives along that velocity
+    so the three settle about 120 degrees apart), teammate repulsion (closer than
+    ``mate_clearance_m``) and obstacle repulsion: every image sector whose free range
+    (``free_range_k``, the floor seen ahead) is under ``OBSTACLE_CLEARANCE_M`` pushes away
+    from the obstacle's foot, except a sector on the estimate's bearing whose obstacle is
+    no nearer than ``TARGET_DEPTH_M`` before it (that is the target). No forward move is made
+    while the two middle sectors are blocked closer than ``OBSTACLE_STOP_M`` (other than by
+    the target). A unicycle cannot move sideways, so it drives along that velocity
     forward or backward, whichever keeps the estimate closer to straight ahead, with the
     heading clamped to within ``view_fraction`` of the camera's horizontal half field of
     view from the estimate: the camera keeps seeing the target while the robot shuffles
@@ -172,6 +180,11 @@ class HeuristicPolicy:
     APPROACH_MIN_SCORE = 0.1  # own candidate's cand_score (fused score / 2) to approach it
     APPROACH_BOX_HEIGHT = 0.3  # stop approaching when the box is this high (image fraction)
     APPROACH_SPEED = 0.5  # normalised forward command while approaching
+    OBSTACLE_CLEARANCE_M = 1.0  # obstacles seen nearer than this push the robot away,
+    OBSTACLE_REPULSION_MPS = 0.4  # at this speed for an obstacle at zero range;
+    OBSTACLE_STOP_M = 0.75  # no forward move into the middle sectors blocked nearer than this
+    TARGET_DEPTH_M = 0.4  # an obstacle on the estimate's bearing this much before it is it
+    TARGET_BEARING_RAD = 0.2  # (within this bearing of the estimate)
 
     def __init__(
         self,
@@ -220,6 +233,11 @@ class HeuristicPolicy:
         half_h = math.atan(math.tan(math.radians(fov_deg) / 2) * image_width / image_height)
         self.max_view_offset_rad = self.view_fraction * half_h
         self.tan_half_h = math.tan(half_h)
+        # bearing (left positive) of the centre of each free-space sector, pinhole model
+        k = np.arange(FREE_SECTORS)
+        self.sector_bearings = np.arctan((1.0 - 2.0 * (k + 0.5) / FREE_SECTORS)
+                                         * self.tan_half_h)
+        self._middle = [FREE_SECTORS // 2 - 1, FREE_SECTORS // 2]
         self._agents = list(agents)
         self._t = 0
         self._recovery: dict[str, list[np.ndarray]] = {a: [] for a in self._agents}
@@ -371,6 +389,18 @@ class HeuristicPolicy:
                 strength = self.REPULSION_SPEED_MPS * (1.0 - distance / self.mate_clearance_m)
                 vx -= strength * mx / distance
                 vy -= strength * my / distance
+        # Obstacle repulsion: from the foot of every obstacle the camera sees nearby.
+        free = o[_FREE_COLUMNS] * FREE_MAX_RANGE_M
+        blocked = free < self.OBSTACLE_CLEARANCE_M
+        is_target = ((np.abs(np.angle(np.exp(1j * (self.sector_bearings - bearing))))
+                      < self.TARGET_BEARING_RAD) & (free > range_m - self.TARGET_DEPTH_M))
+        for r, theta in zip(free[blocked & ~is_target].tolist(),
+                            self.sector_bearings[blocked & ~is_target].tolist(), strict=True):
+            strength = self.OBSTACLE_REPULSION_MPS * (1.0 - r / self.OBSTACLE_CLEARANCE_M)
+            vx -= strength * math.cos(theta)
+            vy -= strength * math.sin(theta)
+        ahead = float(free[self._middle].min())
+        stop = ahead < self.OBSTACLE_STOP_M and not ahead > range_m - self.TARGET_DEPTH_M
         speed_mps = math.hypot(vx, vy)
         if speed_mps < 1e-6:
             return _action(0.0, self._turn_command(bearing))
@@ -387,6 +417,8 @@ class HeuristicPolicy:
         heading = bearing + offset
         # Forward command: the desired velocity's projection on the current heading (x axis).
         speed = float(np.clip(vx / self.max_speed_mps, -1.0, 1.0))
+        if stop and speed > 0.0:
+            speed = 0.0
         return _action(speed, self._turn_command(heading))
 
     def _turn_command(self, heading_error_rad: float) -> float:

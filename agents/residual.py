@@ -16,7 +16,7 @@ The heuristic uses observations only, so a residual policy does too.
     >>> env = PriorParallelEnv(envs.parallel_env("hard", max_cycles=5))
     >>> obs, _ = env.reset(seed=0)
     >>> obs["robot_0"].shape            # the observation fields + 2 prior action values
-    (42,)
+    (50,)
     >>> obs, *_ = env.step({a: [0.0, 0.0] for a in env.agents})   # zero residual: heuristic
 
 This module imports neither SB3 nor torch (VecEnv workers import it).

@@ -2,8 +2,9 @@
 
 The table is the documentation (``docs/OBSERVATIONS.md`` is generated from it by
 ``python -m envs.observations``) and the source of the observation space. Nothing here is
-ground truth: poses are the robot's own odometry and what teammates share; every
-perception/fusion field comes from camera images through the fusion state.
+ground truth: poses are the robot's own odometry and what teammates share; the free-space
+fields come from the robot's own camera image; every perception/fusion field comes from
+camera images through the fusion state.
 """
 
 from __future__ import annotations
@@ -11,6 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+
+FREE_SECTORS = 8
+"""Image sectors of the free-space fields (``perception.freespace``), left to right."""
+FREE_MAX_RANGE_M = 3.0
+"""Free ranges are capped here (metres) and divided by it in the observation."""
 
 
 @dataclass(frozen=True)
@@ -30,6 +37,12 @@ def _fields() -> tuple[Field, ...]:
         Field("last_speed", -1, 1, "last applied forward-speed command (normalised)"),
         Field("last_turn", -1, 1, "last applied turn-rate command (normalised)"),
         Field("collided", 0, 1, "1 if the last move was blocked by a collision"),
+    ]
+    rows += [
+        Field(f"free_range_{k}", 0, 1,
+              f"free floor ahead in image sector {k} of {FREE_SECTORS} (left to right) / "
+              f"{FREE_MAX_RANGE_M:g} m, from the image (``perception.freespace``)")
+        for k in range(FREE_SECTORS)
     ]
     for k in (1, 2):
         rows += [

@@ -27,6 +27,7 @@ from fusion import (
     TeamFusion,
     boxes_to_ground_many,
 )
+from perception.freespace import FreeSpace, FreeSpaceConfig
 from perception.models import load_models
 from perception.pipeline import REANCHOR_IOU, FrameMeasurement, RobotPerception, measure_team
 from perception.threads import set_blas_threads, set_opencv_threads
@@ -92,6 +93,7 @@ _MATE_COLUMNS = {q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
 # The observation columns of a box: (visible, cx, cy, w, h), for "box" and "cand".
 _BOX_COLUMNS = {p: tuple(obs_table.INDEX[f"{p}_{q}"] for q in ("visible", "cx", "cy", "w", "h"))
                 for p in ("box", "cand")}
+_FREE_COLUMNS = [obs_table.INDEX[f"free_range_{k}"] for k in range(obs_table.FREE_SECTORS)]
 
 
 class MultiRobotTrackingEnv(ParallelEnv):
@@ -131,8 +133,18 @@ class MultiRobotTrackingEnv(ParallelEnv):
         set_blas_threads(self.config.blas_threads)
         set_opencv_threads(self.config.opencv_threads)
         models = load_models(self.config.model_dir)  # before the world: no leak on error
-        self._world = World(self.config)
+        # Free floor ahead of each robot, from its own image (observation fields).
         cfg = self.config
+        try:
+            self._free_space = FreeSpace(
+                cfg.image_width, cfg.image_height, cfg.fov_deg, cfg.camera_mount_height_m,
+                cfg.camera_pitch_deg, cfg.camera_mount_forward_m,
+                FreeSpaceConfig(sectors=obs_table.FREE_SECTORS,
+                                max_range_m=obs_table.FREE_MAX_RANGE_M))
+        except ValueError as error:
+            raise ValueError(f"camera_pitch_deg={cfg.camera_pitch_deg} with "
+                             f"fov_deg={cfg.fov_deg}: {error}") from None
+        self._world = World(self.config)
         reanchor = REANCHOR_IOU if cfg.reanchor_tracker else None
         self._perception = [RobotPerception(models, reanchor_iou=reanchor)
                             for _ in range(NUM_ROBOTS)]
@@ -140,9 +152,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
             mode=cfg.fusion_mode, sigma=cfg.sigma, association_radius_m=cfg.association_radius_m,
             gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2,
             research_on_loss=cfg.research_on_loss))
+        self._free_ranges = np.zeros((NUM_ROBOTS, len(_FREE_COLUMNS)))
         self._measurements: list[FrameMeasurement] = []
         self._stage_seconds = dict.fromkeys(
-            ("render", "perception", "fusion", "tracker_control", "ground_truth"), 0.0)
+            ("render", "perception", "free_space", "fusion", "tracker_control",
+             "ground_truth"), 0.0)
         self._fused: FusionOutput | None = None
         self._np_random: np.random.Generator | None = None
         self._layout: Layout | None = None
@@ -267,6 +281,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
         t1 = perf_counter()
         self._measurements = measure_team(self._perception, [f.rgb for f in self._frames])
         t2 = perf_counter()
+        for j, frame in enumerate(self._frames):
+            self._free_ranges[j] = self._free_space(frame.rgb)
+        t2b = perf_counter()
         grounds = team_candidate_points([m.boxes for m in self._measurements],
                                         world.camera.model, [f.pose for f in self._frames])
         robot_measurements = [
@@ -287,7 +304,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
         stages = self._stage_seconds
         stages["render"] += t1 - t0
         stages["perception"] += t2 - t1
-        stages["fusion"] += t3 - t2  # geometry, association, Algorithm 1
+        stages["free_space"] += t2b - t2
+        stages["fusion"] += t3 - t2b  # geometry, association, Algorithm 1
         stages["tracker_control"] += t4 - t3
         stages["ground_truth"] += perf_counter() - t4
         tx, ty, _ = world.object_poses[0]
@@ -343,6 +361,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         rel = yaw[mates] - yaw[:, None]
         v[:, _MATE_COLUMNS["cos_rel_yaw"]] = np.cos(rel)
         v[:, _MATE_COLUMNS["sin_rel_yaw"]] = np.sin(rel)
+        v[:, _FREE_COLUMNS] = self._free_ranges / obs_table.FREE_MAX_RANGE_M
         self._fusion_fields(v, x, y, yaw, diag)
         np.clip(v, obs_table.LOW, obs_table.HIGH, out=v)
         return {agent: v[j] for j, agent in enumerate(self.possible_agents)}

@@ -14,15 +14,18 @@ from agents.policies import (
     policy_names,
     register_policy,
 )
-from envs.observations import INDEX, SIZE
+from envs.observations import FREE_MAX_RANGE_M, FREE_SECTORS, INDEX, SIZE
 
 AGENTS = ("robot_0", "robot_1", "robot_2")
 
 
 def _obs(**fields):
-    """An observation vector with the named fields set (own heading +x by default)."""
+    """An observation vector with the named fields set (own heading +x, free floor ahead
+    in every sector by default)."""
     v = np.zeros(SIZE, dtype=np.float32)
     v[INDEX["self_cos_yaw"]] = 1.0
+    for k in range(FREE_SECTORS):
+        v[INDEX[f"free_range_{k}"]] = 1.0
     for name, value in fields.items():
         v[INDEX[name]] = value
     return v

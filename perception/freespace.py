@@ -1,0 +1,177 @@
+"""Free space ahead of a robot from its camera image alone: how far the floor reaches.
+
+The arena's floor is one untextured plane under a directional light without shadows, so in
+each frame it renders as one colour (whatever the light's tint). The stage reads that colour
+from the bottom rows of the image (the ground just in front of the robot), marks the pixels
+within ``colour_tolerance`` of it as floor, and looks, in every image column, for the
+lowest pixel below the horizon that is not floor: the foot of the nearest obstacle (an
+object, a teammate, a wall). Its ground range follows from the pinhole model and the
+camera's mounting, as for the candidate boxes. The columns are grouped into ``sectors``
+(left to right) and each sector reports its smallest range, capped at ``max_range_m``;
+a column whose floor reaches the horizon is free up to the cap.
+
+Ranges are measured from the robot's centre on the ground plane. The nearest ground the
+camera sees is at ``min_range_m`` (the bottom row); an obstacle closer than that still
+covers the bottom row, so its sector reads ``min_range_m``. When no colour covers at least
+``min_floor_fraction`` of the bottom rows (an obstacle fills them), every sector reads
+``min_range_m``.
+
+This is the kind of appearance-based floor detection a robot with a uniform floor can use
+(a textured floor would need a learned floor segmentation or a depth sensor). Nothing here
+uses ground truth: the only input is the RGB image; like the rest of ``perception`` it does
+not import the simulator (the camera geometry comes in as numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["FreeSpace", "FreeSpaceConfig"]
+
+
+def _check_number(name: str, value: object, low: float, high: float, *,
+                  low_open: bool = False, integer: bool = False) -> None:
+    kind = "an integer" if integer else "a number"
+    ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+    ok = ok and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (low < value if low_open else low <= value) and value <= high
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must be {kind} in {bracket}{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class FreeSpaceConfig:
+    """Parameters of the free-space stage (validated on construction).
+
+    Attributes:
+        sectors: number of column groups, left to right, integer in [1, 64] and at most the
+            image width.
+        colour_tolerance: largest difference per RGB channel of a floor pixel from the floor
+            colour, integer in [0, 64].
+        max_range_m: ranges are capped here (metres), in (0, 100].
+        floor_rows: bottom rows the floor colour is read from, integer in [1, 16].
+        min_floor_fraction: share of those rows' pixels the floor colour must cover, in
+            (0, 1].
+    """
+
+    sectors: int = 8
+    colour_tolerance: int = 6
+    max_range_m: float = 3.0
+    floor_rows: int = 2
+    min_floor_fraction: float = 0.25
+
+    def __post_init__(self) -> None:
+        _check_number("sectors", self.sectors, 1, 64, integer=True)
+        _check_number("colour_tolerance", self.colour_tolerance, 0, 64, integer=True)
+        _check_number("max_range_m", self.max_range_m, 0.0, 100.0, low_open=True)
+        _check_number("floor_rows", self.floor_rows, 1, 16, integer=True)
+        _check_number("min_floor_fraction", self.min_floor_fraction, 0.0, 1.0, low_open=True)
+
+
+class FreeSpace:
+    """RGB image -> free range (metres) per sector, left to right.
+
+    Args:
+        width, height: image size in px.
+        fov_deg: vertical field of view in degrees (square pixels, principal point at the
+            image centre).
+        mount_height_m: camera height above the floor.
+        pitch_deg: downward tilt of the camera (positive looks down).
+        mount_forward_m: camera position ahead of the robot's centre.
+        config: the stage's parameters.
+
+    Raises:
+        ValueError: a bad argument (named), or a camera that sees no floor at all.
+    """
+
+    def __init__(self, width: int, height: int, fov_deg: float, mount_height_m: float,
+                 pitch_deg: float, mount_forward_m: float = 0.0,
+                 config: FreeSpaceConfig | None = None) -> None:
+        config = FreeSpaceConfig() if config is None else config
+        if not isinstance(config, FreeSpaceConfig):
+            raise ValueError(f"config must be a FreeSpaceConfig or None, got {type(config)!r}")
+        _check_number("width", width, 1, 4096, integer=True)
+        _check_number("height", height, 1, 4096, integer=True)
+        _check_number("fov_deg", fov_deg, 0.0, 180.0, low_open=True)
+        _check_number("mount_height_m", mount_height_m, 0.0, 100.0, low_open=True)
+        _check_number("pitch_deg", pitch_deg, -90.0, 90.0)
+        _check_number("mount_forward_m", mount_forward_m, -100.0, 100.0)
+        if config.sectors > width:
+            raise ValueError(f"config.sectors must be at most the image width {width}, "
+                             f"got {config.sectors}")
+        if config.floor_rows > height:
+            raise ValueError(f"config.floor_rows must be at most the image height {height}, "
+                             f"got {config.floor_rows}")
+        self.config = config
+        self.width, self.height = width, height
+        focal = (height / 2.0) / math.tan(math.radians(fov_deg) / 2.0)
+        pitch = math.radians(pitch_deg)
+        # Ray of pixel (u, v) through its centre, in the robot frame (x forward, y left,
+        # z up): forward + x_right * right + y_down * down, with the camera pitched down.
+        x_right = (np.arange(width) + 0.5 - width / 2.0) / focal
+        y_down = (np.arange(height) + 0.5 - height / 2.0) / focal
+        descent = math.sin(pitch) + y_down * math.cos(pitch)  # downward slope per unit
+        below = descent > 1e-9
+        if not below.any():
+            raise ValueError("the camera sees no floor: every image row is at or above the "
+                             f"horizon (pitch_deg={pitch_deg}, fov_deg={fov_deg})")
+        self._top = int(np.argmax(below))  # first image row below the horizon
+        rows = slice(self._top, height)
+        t = mount_height_m / descent[rows]  # ray length to the floor per unit of forward
+        forward = t * (math.cos(pitch) - y_down[rows] * math.sin(pitch)) + mount_forward_m
+        ground = np.hypot(forward[:, None], t[:, None] * x_right[None, :])
+        ranges = np.minimum(ground, config.max_range_m)  # (rows below the horizon, W)
+        self.min_range_m = float(ranges[-1].min())
+        # flattened with the bottom row first, as the column scan counts rows
+        self._range_from_bottom = np.ascontiguousarray(ranges[::-1]).ravel()
+        self._columns = np.arange(width)
+        self._sector_starts = (np.arange(config.sectors) * width) // config.sectors
+        self._blocked = np.full(config.sectors, self.min_range_m)
+
+    @property
+    def horizon_row(self) -> int:
+        """The first image row below the horizon (the farthest floor the camera sees)."""
+        return self._top
+
+    def __call__(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
+        """Free range (metres, in ``[min_range_m, max_range_m]``) of each sector, shape
+        ``(sectors,)``, left to right.
+
+        Raises:
+            ValueError: ``image`` is not an ``(height, width, 3)`` uint8 array.
+        """
+        if (not isinstance(image, np.ndarray) or image.dtype != np.uint8
+                or image.shape != (self.height, self.width, 3)):
+            raise ValueError(
+                f"image must be a ({self.height}, {self.width}, 3) uint8 RGB array, got "
+                f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}")
+        cfg = self.config
+        bottom = image[self.height - cfg.floor_rows:].reshape(-1, 3).astype(np.int32)
+        packed = (bottom[:, 0] << 16) | (bottom[:, 1] << 8) | bottom[:, 2]
+        # The floor colour is the most common colour of the bottom rows. A colour that
+        # covers more than half of them is the middle element once sorted, so that case
+        # (nearly every frame) needs no full count.
+        half = len(packed) // 2
+        colour = int(np.partition(packed, half)[half])
+        count = int(np.count_nonzero(packed == colour))
+        if 2 * count <= len(packed):
+            values, counts = np.unique(packed, return_counts=True)
+            mode = int(np.argmax(counts))
+            colour, count = int(values[mode]), int(counts[mode])
+        if count < cfg.min_floor_fraction * len(packed):
+            return self._blocked.copy()
+        tol = cfg.colour_tolerance
+        rgb = ((colour >> 16) & 255, (colour >> 8) & 255, colour & 255)
+        floor = cv2.inRange(image[self._top:], tuple(max(c - tol, 0) for c in rgb),
+                            tuple(min(c + tol, 255) for c in rgb))
+        obstacle = floor[::-1] == 0  # rows from the bottom up
+        first = obstacle.argmax(axis=0)  # the lowest non-floor row of each column
+        ranges = self._range_from_bottom.take(first * self.width + self._columns)
+        ranges[~obstacle[first, self._columns]] = cfg.max_range_m  # floor to the horizon
+        return np.minimum.reduceat(ranges, self._sector_starts)
