@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-
 FREE_SECTORS = 8
 """Image sectors of the free-space fields (``perception.freespace``), left to right."""
 FREE_MAX_RANGE_M = 3.0

@@ -136,11 +136,12 @@ class MultiRobotTrackingEnv(ParallelEnv):
         # Free floor ahead of each robot, from its own image (observation fields).
         cfg = self.config
         try:
-            self._free_space = FreeSpace(
+            self._free_space = [FreeSpace(
                 cfg.image_width, cfg.image_height, cfg.fov_deg, cfg.camera_mount_height_m,
                 cfg.camera_pitch_deg, cfg.camera_mount_forward_m,
                 FreeSpaceConfig(sectors=obs_table.FREE_SECTORS,
                                 max_range_m=obs_table.FREE_MAX_RANGE_M))
+                for _ in range(NUM_ROBOTS)]
         except ValueError as error:
             raise ValueError(f"camera_pitch_deg={cfg.camera_pitch_deg} with "
                              f"fov_deg={cfg.fov_deg}: {error}") from None
@@ -208,6 +209,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._needs_reset = False
         for perception in self._perception:
             perception.reset()
+        for free_space in self._free_space:
+            free_space.reset()
         self._fusion.reset()
         self._sense()
         infos = self._infos(self._reward_components())
@@ -282,7 +285,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._measurements = measure_team(self._perception, [f.rgb for f in self._frames])
         t2 = perf_counter()
         for j, frame in enumerate(self._frames):
-            self._free_ranges[j] = self._free_space(frame.rgb)
+            self._free_ranges[j] = self._free_space[j](frame.rgb)
         t2b = perf_counter()
         grounds = team_candidate_points([m.boxes for m in self._measurements],
                                         world.camera.model, [f.pose for f in self._frames])

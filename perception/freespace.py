@@ -1,9 +1,14 @@
 """Free space ahead of a robot from its camera image alone: how far the floor reaches.
 
 The arena's floor is one untextured plane under a directional light without shadows, so in
-each frame it renders as one colour (whatever the light's tint). The stage reads that colour
-from the bottom rows of the image (the ground just in front of the robot), marks the pixels
-within ``colour_tolerance`` of it as floor, and looks, in every image column, for the
+each frame it renders as one colour (whatever the light's tint), the same all episode for a
+camera whose light does not change. The stage reads that colour from the bottom rows of the
+image (the ground just in front of the robot): every frame in which one colour covers more
+than half of them votes for it, and the floor colour is the one with the most votes since
+:meth:`FreeSpace.reset` (an obstacle that fills the bottom of a few frames as the robot
+drives up to it does not become the floor). Before any vote, it is the most common colour of
+the bottom rows if it covers at least ``min_floor_fraction`` of them. The stage then marks
+the pixels within ``colour_tolerance`` of the floor colour as floor, and looks, in every image column, for the
 lowest pixel below the horizon that is not floor: the foot of the nearest obstacle (an
 object, a teammate, a wall). Its ground range follows from the pinhole model and the
 camera's mounting, as for the candidate boxes. The columns are grouped into ``sectors``
@@ -12,8 +17,8 @@ a column whose floor reaches the horizon is free up to the cap.
 
 Ranges are measured from the robot's centre on the ground plane. The nearest ground the
 camera sees is at ``min_range_m`` (the bottom row); an obstacle closer than that still
-covers the bottom row, so its sector reads ``min_range_m``. When no colour covers at least
-``min_floor_fraction`` of the bottom rows (an obstacle fills them), every sector reads
+covers the bottom row, so its sector reads ``min_range_m``. Before any vote, when no colour
+covers at least ``min_floor_fraction`` of the bottom rows, every sector reads
 ``min_range_m``.
 
 This is the kind of appearance-based floor detection a robot with a uniform floor can use
@@ -75,7 +80,8 @@ class FreeSpaceConfig:
 
 
 class FreeSpace:
-    """RGB image -> free range (metres) per sector, left to right.
+    """RGB image -> free range (metres) per sector, left to right; one per camera (it
+    remembers the camera's floor colour until :meth:`reset`).
 
     Args:
         width, height: image size in px.
@@ -133,6 +139,11 @@ class FreeSpace:
         self._columns = np.arange(width)
         self._sector_starts = (np.arange(config.sectors) * width) // config.sectors
         self._blocked = np.full(config.sectors, self.min_range_m)
+        self._votes: dict[int, int] = {}  # floor colour (packed RGB) -> frames that voted
+
+    def reset(self) -> None:
+        """Forget the floor colour (at the start of an episode: a new light)."""
+        self._votes.clear()
 
     @property
     def horizon_row(self) -> int:
@@ -154,18 +165,20 @@ class FreeSpace:
         cfg = self.config
         bottom = image[self.height - cfg.floor_rows:].reshape(-1, 3).astype(np.int32)
         packed = (bottom[:, 0] << 16) | (bottom[:, 1] << 8) | bottom[:, 2]
-        # The floor colour is the most common colour of the bottom rows. A colour that
-        # covers more than half of them is the middle element once sorted, so that case
-        # (nearly every frame) needs no full count.
-        half = len(packed) // 2
-        colour = int(np.partition(packed, half)[half])
-        count = int(np.count_nonzero(packed == colour))
-        if 2 * count <= len(packed):
+        # A colour that covers more than half of the bottom rows is their middle element
+        # once sorted; such a frame votes for it as the floor colour.
+        n = len(packed)
+        candidate = int(np.partition(packed, n // 2)[n // 2])
+        if 2 * int(np.count_nonzero(packed == candidate)) > n:
+            self._votes[candidate] = self._votes.get(candidate, 0) + 1
+        if self._votes:  # the colour most frames agreed on (ties: the earliest)
+            colour = max(self._votes, key=self._votes.__getitem__)
+        else:  # no majority yet: the most common colour, if it covers enough
             values, counts = np.unique(packed, return_counts=True)
             mode = int(np.argmax(counts))
-            colour, count = int(values[mode]), int(counts[mode])
-        if count < cfg.min_floor_fraction * len(packed):
-            return self._blocked.copy()
+            if counts[mode] < cfg.min_floor_fraction * n:
+                return self._blocked.copy()
+            colour = int(values[mode])
         tol = cfg.colour_tolerance
         rgb = ((colour >> 16) & 255, (colour >> 8) & 255, colour & 255)
         floor = cv2.inRange(image[self._top:], tuple(max(c - tol, 0) for c in rgb),

@@ -188,6 +188,36 @@ def test_heuristic_turns_toward_an_estimate_on_its_right_and_approaches_ahead():
     assert ahead[0] > 0.5 and abs(ahead[1]) < 0.1  # far ahead: drive straight at it
 
 
+def _free(ranges_m):
+    """free_range fields from ranges in metres, left to right."""
+    return {f"free_range_{k}": r / FREE_MAX_RANGE_M for k, r in enumerate(ranges_m)}
+
+
+def test_heuristic_does_not_drive_into_an_obstacle_its_camera_sees_ahead():
+    free = [3.0] * FREE_SECTORS
+    free[FREE_SECTORS // 2 - 1] = free[FREE_SECTORS // 2] = 0.65  # blocked ahead, 0.65 m
+    action = _heuristic().act({"robot_0": _obs(**_estimate_fields(3.0, 0.0), **_free(free))})
+    assert action["robot_0"][0] <= 0.0  # (3 m to go: without the obstacle it drives on)
+    # the same reading at the estimate's range is the target itself: drive on toward it
+    free = [3.0] * FREE_SECTORS
+    free[FREE_SECTORS // 2 - 1] = free[FREE_SECTORS // 2] = 1.45
+    near = _heuristic().act({"robot_0": _obs(**_estimate_fields(1.6, 0.0), **_free(free))})
+    alone = _heuristic().act({"robot_0": _obs(**_estimate_fields(1.6, 0.0))})
+    assert near["robot_0"][0] > 0.0
+    np.testing.assert_array_equal(near["robot_0"], alone["robot_0"])
+
+
+def test_heuristic_steers_away_from_an_obstacle_on_one_side():
+    free = [3.0] * FREE_SECTORS
+    free[1] = 0.5  # left of the view (sector 0 is the leftmost)
+    left = _heuristic().act({"robot_0": _obs(**_estimate_fields(3.0, 0.0), **_free(free))})
+    free = [3.0] * FREE_SECTORS
+    free[FREE_SECTORS - 2] = 0.5  # the mirror sector on the right
+    right = _heuristic().act({"robot_0": _obs(**_estimate_fields(3.0, 0.0), **_free(free))})
+    assert left["robot_0"][1] < -0.05  # turns right, away from it
+    assert right["robot_0"][1] == pytest.approx(-left["robot_0"][1], abs=1e-6)
+
+
 def test_heuristic_backs_off_when_too_close_and_keeps_the_estimate_in_view():
     action = _heuristic().act({"robot_0": _obs(**_estimate_fields(0.5, 0.0))})["robot_0"]
     assert action[0] < 0 and abs(action[1]) < 0.1

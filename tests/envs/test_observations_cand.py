@@ -3,7 +3,7 @@
 import numpy as np
 
 import envs
-from envs.observations import INDEX
+from envs.observations import FREE_SECTORS, INDEX
 
 
 def test_candidate_fields_are_the_best_fused_candidate():
@@ -33,5 +33,48 @@ def test_candidate_fields_are_the_best_fused_candidate():
                     [o[INDEX[f]] for f in ("cand_cx", "cand_cy", "cand_w", "cand_h")],
                     [(x + w / 2) / 128, (y + h / 2) / 96, w / 128, h / 96], atol=1e-6)
         assert seen > 10
+    finally:
+        env.close()
+
+
+def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles():
+    """The free_range fields are ``perception.FreeSpace`` of the robot's own frames (one
+    stage per robot, as it remembers the floor colour); an obstacle straight ahead (checked
+    against the ground truth of what is there) shortens the middle sectors' range."""
+    from perception.freespace import FreeSpace, FreeSpaceConfig
+
+    env = envs.parallel_env("occlusion", max_cycles=60)
+    try:
+        cfg = env.config
+        free_spaces = [FreeSpace(cfg.image_width, cfg.image_height, cfg.fov_deg,
+                                 cfg.camera_mount_height_m, cfg.camera_pitch_deg,
+                                 cfg.camera_mount_forward_m,
+                                 FreeSpaceConfig(sectors=FREE_SECTORS, max_range_m=3.0))
+                       for _ in env.possible_agents]
+        columns = [INDEX[f"free_range_{k}"] for k in range(FREE_SECTORS)]
+        obs, _ = env.reset(seed=2)
+        blocked_seen = 0
+        for _ in range(60):
+            for j, agent in enumerate(env.possible_agents):
+                expected = free_spaces[j](env._frames[j].rgb) / 3.0
+                np.testing.assert_allclose(obs[agent][columns], expected, rtol=0, atol=1e-6)
+                # ground truth (test only): the nearest object or teammate ahead
+                x, y, yaw = env.world.robot_poses[j]
+                ahead = []
+                for ox, oy, _ in np.vstack([env.world.object_poses,
+                                            np.delete(env.world.robot_poses, j, axis=0)]):
+                    dx, dy = ox - x, oy - y
+                    fwd = dx * np.cos(yaw) + dy * np.sin(yaw)
+                    side = -dx * np.sin(yaw) + dy * np.cos(yaw)
+                    if 0 < fwd and abs(side) < 0.1:
+                        ahead.append(fwd)
+                if ahead and min(ahead) < 1.0:
+                    blocked_seen += 1
+                    middle = obs[agent][columns][FREE_SECTORS // 2 - 1:FREE_SECTORS // 2 + 1]
+                    assert middle.min() * 3.0 < min(ahead)
+            obs, *_ = env.step({a: np.array([0.6, 0.25], np.float32) for a in env.agents})
+            if not env.agents:
+                break
+        assert blocked_seen > 0
     finally:
         env.close()
