@@ -274,10 +274,14 @@ def _hs_from_bounds(
     ranges = [HS_HUE_RANGE[0], HS_HUE_RANGE[1], HS_SAT_RANGE[0], HS_SAT_RANGE[1]]
     if n == 0:
         return out
-    bright = cv2.inRange(hsv, (0, 0, HS_MIN_VALUE), (255, 255, 255))  # 255 where kept
+    # the mask of kept pixels (255), over the rectangle that holds every crop
+    ux0, uy0 = min(b[0] for b in bounds), min(b[1] for b in bounds)
+    ux1, uy1 = max(b[2] for b in bounds), max(b[3] for b in bounds)
+    bright = cv2.inRange(hsv[uy0:uy1, ux0:ux1], (0, 0, HS_MIN_VALUE), (255, 255, 255))
     for i, (x0, y0, x1, y1) in enumerate(bounds):
         crop = hsv[y0:y1, x0:x1]
-        hist = cv2.calcHist([crop], [0, 1], bright[y0:y1, x0:x1], bins, ranges)
+        mask = bright[y0 - uy0:y1 - uy0, x0 - ux0:x1 - ux0]
+        hist = cv2.calcHist([crop], [0, 1], mask, bins, ranges)
         total = float(hist.sum())
         if total <= 0.0:  # every pixel nearly black: fall back to the whole crop
             hist = cv2.calcHist([crop], [0, 1], None, bins, ranges)
