@@ -8,12 +8,12 @@ than half of them votes for it, and the floor colour is the one with the most vo
 :meth:`FreeSpace.reset` (an obstacle that fills the bottom of a few frames as the robot
 drives up to it does not become the floor). Before any vote, it is the most common colour of
 the bottom rows if it covers at least ``min_floor_fraction`` of them. The stage then marks
-the pixels within ``colour_tolerance`` of the floor colour as floor, and looks, in every image column, for the
-lowest pixel below the horizon that is not floor: the foot of the nearest obstacle (an
-object, a teammate, a wall). Its ground range follows from the pinhole model and the
-camera's mounting, as for the candidate boxes. The columns are grouped into ``sectors``
-(left to right) and each sector reports its smallest range, capped at ``max_range_m``;
-a column whose floor reaches the horizon is free up to the cap.
+the pixels within ``colour_tolerance`` of the floor colour as floor, and looks, in every
+image column, for the lowest pixel below the horizon that is not floor: the foot of the
+nearest obstacle (an object, a teammate, a wall). Its ground range follows from the
+pinhole model and the camera's mounting, as for the candidate boxes. The columns are
+grouped into ``sectors`` (left to right) and each sector reports its smallest range,
+capped at ``max_range_m``; a column whose floor reaches the horizon is free up to the cap.
 
 Ranges are measured from the robot's centre on the ground plane. The nearest ground the
 camera sees is at ``min_range_m`` (the bottom row); an obstacle closer than that still
@@ -37,6 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["FreeSpace", "FreeSpaceConfig"]
+
+_PACK = np.array([1 << 16, 1 << 8, 1], dtype=np.int32)  # RGB -> one integer per colour
 
 
 def _check_number(name: str, value: object, low: float, high: float, *,
@@ -164,7 +166,7 @@ class FreeSpace:
                 f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}")
         cfg = self.config
         bottom = image[self.height - cfg.floor_rows:].reshape(-1, 3).astype(np.int32)
-        packed = (bottom[:, 0] << 16) | (bottom[:, 1] << 8) | bottom[:, 2]
+        packed = bottom @ _PACK  # (r << 16) | (g << 8) | b
         # A colour that covers more than half of the bottom rows is their middle element
         # once sorted; such a frame votes for it as the floor colour.
         n = len(packed)
