@@ -8,6 +8,8 @@ returns numpy arrays or small frozen records; nothing imports the simulator.
 - ``classifier``: ``train_linear_svm`` -> ``LinearScoreModel``, whose ``score`` is the
   calibrated signed score ``d_{j,k}(z)`` in [-1, 1] of eq (1); ``.npz`` files, no pickle.
 - ``kcf``: ``KCFTracker`` (Henriques et al. 2015) with confidence ``T_j`` in [0, 1] of eq (11).
+- ``freespace``: ``FreeSpace``, how far the floor reaches ahead in each image sector (the
+  obstacle cue of the observation).
 """
 
 from perception.classifier import MODEL_FORMAT_VERSION, LinearScoreModel, train_linear_svm
@@ -29,6 +31,7 @@ from perception.features import (
     hog_features,
     hs_histograms,
 )
+from perception.freespace import FreeSpace, FreeSpaceConfig
 from perception.kcf import (
     KCF_FEATURE_TYPES,
     MIN_BOX_SIZE_PX,
@@ -56,6 +59,8 @@ __all__ = [
     "KCF_FEATURE_TYPES",
     "MIN_BOX_SIZE_PX",
     "MODEL_FORMAT_VERSION",
+    "FreeSpace",
+    "FreeSpaceConfig",
     "KCFConfig",
     "KCFTracker",
     "LinearScoreModel",
