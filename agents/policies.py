@@ -27,9 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from envs.observations import FREE_MAX_RANGE_M, FREE_SECTORS, INDEX
-
-_FREE_COLUMNS = [INDEX[f"free_range_{k}"] for k in range(FREE_SECTORS)]
+from envs.observations import FREE_COLUMNS, FREE_MAX_RANGE_M, FREE_SECTORS, INDEX
 
 Observations = Mapping[str, np.ndarray]
 Actions = dict[str, np.ndarray]
@@ -390,10 +388,11 @@ class HeuristicPolicy:
                 vx -= strength * mx / distance
                 vy -= strength * my / distance
         # Obstacle repulsion: from the foot of every obstacle the camera sees nearby.
-        free = o[_FREE_COLUMNS] * FREE_MAX_RANGE_M
+        free = o[FREE_COLUMNS] * FREE_MAX_RANGE_M
         blocked = free < self.OBSTACLE_CLEARANCE_M
-        is_target = ((np.abs(np.angle(np.exp(1j * (self.sector_bearings - bearing))))
-                      < self.TARGET_BEARING_RAD) & (free > range_m - self.TARGET_DEPTH_M))
+        off_bearing = (self.sector_bearings - bearing + math.pi) % (2.0 * math.pi) - math.pi
+        is_target = ((np.abs(off_bearing) < self.TARGET_BEARING_RAD)
+                     & (free > range_m - self.TARGET_DEPTH_M))
         for r, theta in zip(free[blocked & ~is_target].tolist(),
                             self.sector_bearings[blocked & ~is_target].tolist(), strict=True):
             strength = self.OBSTACLE_REPULSION_MPS * (1.0 - r / self.OBSTACLE_CLEARANCE_M)

@@ -81,6 +81,8 @@ def _fields() -> tuple[Field, ...]:
 
 FIELDS: tuple[Field, ...] = _fields()
 INDEX: dict[str, int] = {f.name: i for i, f in enumerate(FIELDS)}
+FREE_COLUMNS: list[int] = [INDEX[f"free_range_{k}"] for k in range(FREE_SECTORS)]
+"""Indices of ``free_range_0`` .. ``free_range_{FREE_SECTORS - 1}``, left to right."""
 SIZE = len(FIELDS)
 LOW = np.array([f.low for f in FIELDS], dtype=np.float32)
 HIGH = np.array([f.high for f in FIELDS], dtype=np.float32)

@@ -93,7 +93,6 @@ _MATE_COLUMNS = {q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
 # The observation columns of a box: (visible, cx, cy, w, h), for "box" and "cand".
 _BOX_COLUMNS = {p: tuple(obs_table.INDEX[f"{p}_{q}"] for q in ("visible", "cx", "cy", "w", "h"))
                 for p in ("box", "cand")}
-_FREE_COLUMNS = [obs_table.INDEX[f"free_range_{k}"] for k in range(obs_table.FREE_SECTORS)]
 
 
 class MultiRobotTrackingEnv(ParallelEnv):
@@ -153,7 +152,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
             mode=cfg.fusion_mode, sigma=cfg.sigma, association_radius_m=cfg.association_radius_m,
             gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2,
             research_on_loss=cfg.research_on_loss))
-        self._free_ranges = np.zeros((NUM_ROBOTS, len(_FREE_COLUMNS)))
+        self._free_ranges = np.zeros((NUM_ROBOTS, obs_table.FREE_SECTORS))
         self._measurements: list[FrameMeasurement] = []
         self._stage_seconds = dict.fromkeys(
             ("render", "perception", "free_space", "fusion", "tracker_control",
@@ -364,7 +363,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         rel = yaw[mates] - yaw[:, None]
         v[:, _MATE_COLUMNS["cos_rel_yaw"]] = np.cos(rel)
         v[:, _MATE_COLUMNS["sin_rel_yaw"]] = np.sin(rel)
-        v[:, _FREE_COLUMNS] = self._free_ranges / obs_table.FREE_MAX_RANGE_M
+        v[:, obs_table.FREE_COLUMNS] = self._free_ranges / obs_table.FREE_MAX_RANGE_M
         self._fusion_fields(v, x, y, yaw, diag)
         np.clip(v, obs_table.LOW, obs_table.HIGH, out=v)
         return {agent: v[j] for j, agent in enumerate(self.possible_agents)}

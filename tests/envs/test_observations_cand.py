@@ -3,7 +3,7 @@
 import numpy as np
 
 import envs
-from envs.observations import FREE_SECTORS, INDEX
+from envs.observations import FREE_COLUMNS, FREE_MAX_RANGE_M, FREE_SECTORS, INDEX
 
 
 def test_candidate_fields_are_the_best_fused_candidate():
@@ -49,14 +49,15 @@ def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles
         free_spaces = [FreeSpace(cfg.image_width, cfg.image_height, cfg.fov_deg,
                                  cfg.camera_mount_height_m, cfg.camera_pitch_deg,
                                  cfg.camera_mount_forward_m,
-                                 FreeSpaceConfig(sectors=FREE_SECTORS, max_range_m=3.0))
+                                 FreeSpaceConfig(sectors=FREE_SECTORS,
+                                                 max_range_m=FREE_MAX_RANGE_M))
                        for _ in env.possible_agents]
-        columns = [INDEX[f"free_range_{k}"] for k in range(FREE_SECTORS)]
+        columns = FREE_COLUMNS
         obs, _ = env.reset(seed=2)
         blocked_seen = 0
         for _ in range(60):
             for j, agent in enumerate(env.possible_agents):
-                expected = free_spaces[j](env._frames[j].rgb) / 3.0
+                expected = free_spaces[j](env._frames[j].rgb) / FREE_MAX_RANGE_M
                 np.testing.assert_allclose(obs[agent][columns], expected, rtol=0, atol=1e-6)
                 # ground truth (test only): the nearest object or teammate ahead
                 x, y, yaw = env.world.robot_poses[j]
@@ -71,7 +72,7 @@ def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles
                 if ahead and min(ahead) < 1.0:
                     blocked_seen += 1
                     middle = obs[agent][columns][FREE_SECTORS // 2 - 1:FREE_SECTORS // 2 + 1]
-                    assert middle.min() * 3.0 < min(ahead)
+                    assert middle.min() * FREE_MAX_RANGE_M < min(ahead)
             obs, *_ = env.step({a: np.array([0.6, 0.25], np.float32) for a in env.agents})
             if not env.agents:
                 break
