@@ -38,8 +38,8 @@ PRECISION_THRESHOLD_PX = 20.0
 # A robot's frame enters the box metrics only if the target's ground-truth mask box exists
 # and covers at least this many pixels. The criterion is in the image, like the metric
 # itself: a target hidden behind an occluder except for a few pixels (or a sliver at the
-# image border) is not a fair frame to score a tracker on, whatever its ray-cast visible
-# fraction says.
+# image border) is not a fair frame to score a tracker on, whatever its visible fraction
+# (sample points) says.
 MIN_TARGET_PIXELS = 20
 
 METRIC_KEYS = (

@@ -302,7 +302,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 perception.stop_tracking()
         t4 = perf_counter()
         # Ground truth: evaluation and reward only.
-        self._visible = world.visible_fractions([f.pose for f in self._frames])
+        self._visible = world.visible_fractions(self._frames)
         stages = self._stage_seconds
         stages["render"] += t1 - t0
         stages["perception"] += t2 - t1

@@ -1,7 +1,7 @@
 """The simulated world: one PyBullet client (DIRECT), robots, target, look-alikes, occluders.
 
 This module is the engine; ``envs.parallel_env`` only translates between it and the
-PettingZoo API. PyBullet is used for rendering and ray queries; motion is kinematic and
+PettingZoo API. PyBullet is used for rendering; motion is kinematic and
 collisions are checked in 2-D (``envs.geometry``), which is exact for the primitive shapes
 used and fully deterministic.
 """
@@ -32,7 +32,7 @@ FLOOR_RGB = (0.52, 0.52, 0.5)
 WALL_RGB = (0.78, 0.76, 0.72)
 NUM_ROBOTS = 3
 
-# Sample points inside the target car (its own frame), for the visible fraction by ray casts.
+# Sample points inside the target car (its own frame), for the visible fraction.
 _xs, _ys, _zs = np.meshgrid([-0.8, -0.3, 0.3, 0.8], [-0.6, 0.6], [0.45, 0.85], indexing="ij")
 TARGET_SAMPLE_POINTS = np.vstack([
     np.stack([_xs.ravel() * CAR_HALF_LENGTH_M, _ys.ravel() * CAR_HALF_WIDTH_M,
@@ -179,31 +179,34 @@ class World:
         out[:, 2] = pts[:, 2]
         return out
 
-    def visible_fraction(self, j: int, pose: CameraPose | None = None) -> float:
-        """Ground truth: fraction of the target's sample points inside robot ``j``'s view
-        frustum with a free line of sight (ray casts). 1 = fully visible, 0 = not seen.
-        ``pose`` is robot ``j``'s camera pose when the caller already has it."""
-        pose = self.camera_pose(j) if pose is None else pose
-        return float(self.visible_fractions([pose])[0])
+    def visible_fraction(self, j: int, frame: CameraFrame | None = None) -> float:
+        """Ground truth: fraction of the target's sample points that robot ``j``'s camera
+        image shows (see :meth:`visible_fractions`). 1 = fully visible, 0 = not seen.
+        ``frame`` is robot ``j``'s rendered frame when the caller already has it."""
+        frame = self.render(j) if frame is None else frame
+        return float(self.visible_fractions([frame])[0])
 
-    def visible_fractions(self, poses: list[CameraPose]) -> np.ndarray:
-        """``visible_fraction`` for several camera poses at once (one batch of ray casts)."""
+    def visible_fractions(self, frames: list[CameraFrame]) -> np.ndarray:
+        """``visible_fraction`` of several rendered frames at once.
+
+        A sample point (inside the car) counts as visible when it projects inside the
+        image, within the near/far range, onto a pixel whose segmentation id is the
+        target: the first surface on that pixel's ray is the target's, so nothing in the
+        rendered image hides the point. This is what the camera shows (visual shapes), and
+        it needs no ray casts: the mask is rendered with the frame anyway."""
         pts = self.target_sample_points()
         cfg, camera = self.cfg, self.camera
-        uv, depth = project_points_many(pts, camera.model, poses)  # (K, P, 2), (K, P)
+        uv, depth = project_points_many(pts, camera.model, [f.pose for f in frames])
         in_view = ((depth > cfg.near_m) & (depth < cfg.far_m) & (uv[..., 0] >= 0)
                    & (uv[..., 0] < camera.width) & (uv[..., 1] >= 0)
                    & (uv[..., 1] < camera.height))
-        owner, point = np.nonzero(in_view)
-        visible = np.zeros(len(poses))
-        if owner.size:
-            eyes = np.stack([pose.eye for pose in poses])
-            hits = p.rayTestBatch(eyes[owner].tolist(), pts[point].tolist(),
-                                  physicsClientId=self.client)
-            target_id = self.body_ids[0]
-            for k, h in zip(owner.tolist(), hits, strict=True):
-                if h[0] == target_id:
-                    visible[k] += 1
+        visible = np.zeros(len(frames))
+        target_id = self.body_ids[0]
+        for k in np.flatnonzero(in_view.any(axis=1)).tolist():
+            # pixel (row i, column j) covers [j, j + 1) x [i, i + 1)
+            cols = uv[k, in_view[k], 0].astype(np.intp)
+            rows = uv[k, in_view[k], 1].astype(np.intp)
+            visible[k] = np.count_nonzero(frames[k].seg[rows, cols] == target_id)
         return visible / len(pts)
 
     def close(self) -> None:

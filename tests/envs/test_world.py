@@ -118,13 +118,34 @@ def test_occluder_between_robot_and_target_drops_visible_fraction():
     n_clear = int((clear.render(0).seg == clear.body_ids[0]).sum())
     n_partly = int((partly.render(0).seg == partly.body_ids[0]).sum())
     assert 0 < n_partly < n_clear
-    # All robots in one batch of ray casts: the same fractions as one robot at a time.
-    poses = [partly.camera_pose(j) for j in range(3)]
-    np.testing.assert_array_equal(partly.visible_fractions(poses),
+    # All robots in one batch: the same fractions as one robot at a time.
+    frames = [partly.render(j) for j in range(3)]
+    np.testing.assert_array_equal(partly.visible_fractions(frames),
                                   [partly.visible_fraction(j) for j in range(3)])
     assert partly.visible_fractions([]).shape == (0,)
+    # An independent reference: a ray from the eye to each sample point in view meets the
+    # target first (PyBullet ray casts against the collision shapes, which for these boxes
+    # are the rendered shapes).
     for w in (clear, blocked, partly):
+        for j in range(3):
+            assert w.visible_fraction(j) == _ray_cast_fraction(w, j)
         w.close()
+
+
+def _ray_cast_fraction(world, j):
+    import pybullet as p
+
+    pose = world.camera_pose(j)
+    pts = world.target_sample_points()
+    uv, depth = project_points(pts, world.camera.model, pose)
+    cam, cfg = world.camera, world.cfg
+    inside = ((depth > cfg.near_m) & (depth < cfg.far_m) & (uv[:, 0] >= 0)
+              & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height))
+    if not inside.any():
+        return 0.0
+    hits = p.rayTestBatch([pose.eye.tolist()] * int(inside.sum()), pts[inside].tolist(),
+                          physicsClientId=world.client)
+    return sum(h[0] == world.body_ids[0] for h in hits) / len(pts)
 
 
 def test_ids_present_matches_numpy_unique_on_every_path():
