@@ -76,8 +76,26 @@ from fusion.equations import (
 # (validated RobotMeasurement scores and confidences, its own weights), and the checks of
 # the public functions cost more than the arithmetic on a step's few candidates.
 _fuse = _team_vote = _weighted_sum_of_finite
-_ZERO = np.zeros(1)  # the score of "no candidate" in the regions' gather
-_ZERO.setflags(write=False)
+
+
+class _Candidates:
+    """Every robot's candidates of one step stacked in robot order, so that eq. (1) for
+    all of them is one call: robot ``j``'s rows start at ``offsets[j]``. (Row by row the
+    products and sums are those of robot ``j``'s own call with ``lam[j]``, bit for bit.)"""
+
+    def __init__(self, items: list[RobotMeasurement]) -> None:
+        counts = [m.num_candidates for m in items]
+        self.scores = np.concatenate([m.feature_scores for m in items])
+        self.owner = np.repeat(np.arange(len(items)), counts)
+        self.offsets = np.cumsum([0, *counts[:-1]])
+
+    def fused(self, lam: FloatArray) -> FloatArray:
+        """``d_j`` of every candidate under its robot's ``lam[j]``, then one 0 (the score
+        of "no candidate" in the regions' gather)."""
+        n = len(self.owner)
+        out = np.zeros(n + 1)
+        out[:n] = _fuse(self.scores, lam[self.owner])
+        return out
 
 
 __all__ = [
@@ -380,31 +398,20 @@ class TeamFusion:
                 )
         return items
 
+    @staticmethod
     def _region_scores(
-        self,
-        items: list[RobotMeasurement],
+        batch: _Candidates,
         regions: Association,
         lam: FloatArray,
-        candidate_scores: list[FloatArray] | None = None,
+        candidate_scores: FloatArray | None = None,
     ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
         # d_j(z) of every region and robot (eq. 1), 0 where robot j has no candidate in z.
-        # ``candidate_scores``: every candidate's d_j under ``lam``, when the caller has it.
-        if candidate_scores is None:
-            candidate_scores = self._candidate_scores(items, lam)
+        # ``candidate_scores``: ``batch.fused(lam)``, when the caller has it.
+        flat = batch.fused(lam) if candidate_scores is None else candidate_scores
         members = regions.members
         present = members >= 0
-        # one gather from all robots' candidate scores, with a 0 appended for "none"
-        flat = np.concatenate([*candidate_scores, _ZERO])
-        offsets, start = [], 0
-        for f in candidate_scores:
-            offsets.append(start)
-            start += len(f)
-        return flat[np.where(present, members + np.array(offsets), len(flat) - 1)], present
-
-    @staticmethod
-    def _candidate_scores(items: list[RobotMeasurement], lam: FloatArray) -> list[FloatArray]:
-        # d_j of every candidate of every robot j under its feature weights lam[j] (eq. 1)
-        return [np.atleast_1d(_fuse(m.feature_scores, lam[j])) for j, m in enumerate(items)]
+        # one gather from all robots' candidate scores (flat ends with the 0 of "none")
+        return flat[np.where(present, members + batch.offsets, len(flat) - 1)], present
 
     def _estimate_from(
         self,
@@ -433,10 +440,11 @@ class TeamFusion:
             ValueError: If the measurements do not match the configuration.
         """
         items = self._check(measurements)
-        candidate_scores = self._candidate_scores(items, self._lam)
+        batch = _Candidates(items)
+        candidate_scores = batch.fused(self._lam)
         priorities = []
-        for m, scores in zip(items, candidate_scores, strict=True):
-            priority = scores.copy()
+        for m, start in zip(items, batch.offsets.tolist(), strict=True):
+            priority = candidate_scores[start:start + m.num_candidates].copy()
             if m.tracked_index is not None:
                 priority[m.tracked_index] = np.inf
             priorities.append(priority)
@@ -444,12 +452,12 @@ class TeamFusion:
             [m.ground_xy for m in items], self._config.association_radius_m, priorities
         )
         if self._flag == 0:
-            return self._search(items, regions)
-        out = self._track(items, regions, candidate_scores)
+            return self._search(items, batch, regions)
+        out = self._track(items, batch, regions, candidate_scores)
         if not out.decision and self._config.research_on_loss:
             # The track failed (flag is back to 0): search the same frame at once instead
             # of leaving it without a decision until the next one.
-            return self._search(items, regions)
+            return self._search(items, batch, regions)
         return out
 
     def _output(
@@ -486,7 +494,9 @@ class TeamFusion:
             ),
         )
 
-    def _search(self, items: list[RobotMeasurement], regions: Association) -> FusionOutput:
+    def _search(
+        self, items: list[RobotMeasurement], batch: _Candidates, regions: Association
+    ) -> FusionOutput:
         # Algorithm 1, lines 4-15.
         cfg = self._config
         self.reset()
@@ -494,7 +504,7 @@ class TeamFusion:
                          for m in items])
         omega = self._allowed & sees
         self._omega = omega.copy()
-        scores, present = self._region_scores(items, regions, self._lam)
+        scores, present = self._region_scores(batch, regions, self._lam)
         voters = present & omega[None, :]
         votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * voters))
         eligible = np.flatnonzero(voters.any(axis=1))
@@ -516,11 +526,12 @@ class TeamFusion:
     def _track(
         self,
         items: list[RobotMeasurement],
+        batch: _Candidates,
         regions: Association,
-        candidate_scores: list[FloatArray],
+        candidate_scores: FloatArray,
     ) -> FusionOutput:
         # ``candidate_scores``: every candidate's d_j under the weights at the start of the
-        # step (what the association's priorities were made of).
+        # step (what the association's priorities were made of), as ``batch.fused`` gives.
         # Algorithm 1, lines 16-34.
         cfg = self._config
         omega = self._omega.copy()
@@ -529,7 +540,7 @@ class TeamFusion:
         centres = regions.centres
         distance = np.hypot(*(centres - self._estimate[None, :]).T)
         inside = np.flatnonzero(distance <= cfg.gate_radius_m)
-        scores, present = self._region_scores(items, regions, self._lam, candidate_scores)
+        scores, present = self._region_scores(batch, regions, self._lam, candidate_scores)
         if inside.size == 0:
             votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
@@ -556,12 +567,12 @@ class TeamFusion:
         seen = [j for j in voters if members[j] >= 0]
         if seen and cfg.mode in ("adaptive", "single"):
             feature_scores = np.array([items[j].feature_scores[members[j]] for j in seen])
-            fused_before = np.array([candidate_scores[j][members[j]] for j in seen])
+            fused_before = candidate_scores[batch.offsets[seen] + members[seen]]
             self._lam[seen] = _update_finite_feature_weights(
                 feature_scores, fused_before, self._lam[seen]
             )
 
-        scores, present = self._region_scores(items, regions, self._lam)
+        scores, present = self._region_scores(batch, regions, self._lam)
         votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
         vote = float(votes[region])
         if vote < cfg.sigma:
@@ -572,7 +583,7 @@ class TeamFusion:
         stay = omega & here & (scores[region] >= 0.0)
         self._reinitialise(omega & ~stay)
         initial_scores, _ = self._region_scores(
-            items, regions, np.tile(self._initial_lambda, (cfg.num_robots, 1))
+            batch, regions, np.tile(self._initial_lambda, (cfg.num_robots, 1))
         )
         joiners = ~omega & self._allowed & here & (initial_scores[region] >= 0.0)
         new_omega = stay | joiners
