@@ -52,7 +52,10 @@ _MODEL_KEYS = (
     "param_values",
     "landmarks",
     "gamma",
+    "margin_cap",
 )
+# Keys a model file may lack (files written before the key existed): their default values.
+_OPTIONAL_KEYS = {"margin_cap": math.inf}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -67,6 +70,12 @@ class LinearScoreModel:
         feature: feature name, ``"hog"`` or ``"hs"`` for the extractors of
             ``perception.features`` (any other short name is allowed for custom features).
         feature_params: extraction parameters as numbers (``features.feature_parameters``).
+        margin_cap: margins above it count as ``margin_cap`` in the score (``+inf``: no
+            cap). A feature that cannot tell the target from its look-alikes (HOG and the
+            target's shape twins, H-S and its colour twins) has no more evidence to give
+            beyond some margin; without the cap, Platt's single slope is a compromise
+            between its confident "no" and its bounded "yes", and its "yes" can outvote the
+            other feature's "no" in the equal-weight sum.
     """
 
     weights: NDArray[np.float64]
@@ -77,8 +86,14 @@ class LinearScoreModel:
     feature_params: Mapping[str, float] = dataclasses.field(default_factory=dict)
     landmarks: NDArray[np.float32] | None = None
     gamma: float = 0.0
+    margin_cap: float = math.inf
 
     def __post_init__(self) -> None:
+        cap = self.margin_cap
+        if isinstance(cap, bool) or not isinstance(cap, (int, float, np.floating)) \
+                or math.isnan(cap) or cap == -math.inf:
+            raise ValueError(f"margin_cap must be a real number or +inf, got {cap!r}")
+        object.__setattr__(self, "margin_cap", float(cap))
         if self.landmarks is not None:
             marks = np.array(self.landmarks, dtype=np.float32)
             if marks.ndim != 2 or marks.shape[0] != np.asarray(self.weights).size \
@@ -187,7 +202,8 @@ class LinearScoreModel:
         """Calibrated signed scores ``d_{j,k}(z) = 2 p - 1`` in [-1, 1] of ``X`` ``(N, D)``.
 
         One matrix-vector product plus an elementwise ``tanh``
-        (``2 sigmoid(t) - 1 = tanh(t / 2)``, which cannot overflow).
+        (``2 sigmoid(t) - 1 = tanh(t / 2)``, which cannot overflow) of
+        ``platt_a * min(margin, margin_cap) + platt_b``.
 
         Args:
             x: features ``(N, D)``, any real dtype.
@@ -199,6 +215,8 @@ class LinearScoreModel:
             ValueError: if ``x`` is not ``(N, D)``.
         """
         t = self.margin(x)
+        if self.margin_cap < math.inf:
+            np.minimum(t, self.margin_cap, out=t)
         t *= self.platt_a
         t += self.platt_b
         t *= 0.5
@@ -212,7 +230,8 @@ class LinearScoreModel:
         Keys: ``format_version`` (int64 scalar), ``feature`` (``<U32`` scalar), ``weights``
         (float64 ``(D,)``), ``bias``, ``platt_a``, ``platt_b`` (float64 scalars), ``dim``
         (int64 scalar), ``param_names`` (``<U32`` ``(P,)``), ``param_values`` (float64
-        ``(P,)``). The file is written to a temporary name and renamed, so a crash never
+        ``(P,)``), ``landmarks``, ``gamma``, ``margin_cap`` (float64 scalar, may be inf;
+        files without it load with ``+inf``). The file is written to a temporary name and renamed, so a crash never
         leaves half a model behind. ``path`` is used as given (no ``.npz`` is appended).
         """
         path = os.fspath(path)
@@ -230,6 +249,7 @@ class LinearScoreModel:
             "landmarks": np.zeros((0, 0), np.float32) if self.landmarks is None
             else self.landmarks,
             "gamma": np.array(self.gamma, dtype=np.float64),
+            "margin_cap": np.array(self.margin_cap, dtype=np.float64),
         }
         tmp = f"{path}.tmp{os.getpid()}"
         try:
@@ -286,7 +306,7 @@ class LinearScoreModel:
         dim: int | None,
         feature_params: Mapping[str, float] | None,
     ) -> LinearScoreModel:
-        missing = [k for k in _MODEL_KEYS if k not in raw]
+        missing = [k for k in _MODEL_KEYS if k not in raw and k not in _OPTIONAL_KEYS]
         if missing:
             raise ValueError(f"missing key(s) {missing}; a model file has keys {list(_MODEL_KEYS)}")
         extra = sorted(set(raw) - set(_MODEL_KEYS))
@@ -334,6 +354,10 @@ class LinearScoreModel:
                     f"key 'dim' is {stored_dim}, expected {expected} for feature {name!r}"
                 )
 
+        margin_cap = float(_scalar(raw, "margin_cap", "f")) if "margin_cap" in raw \
+            else _OPTIONAL_KEYS["margin_cap"]
+        if math.isnan(margin_cap) or margin_cap == -math.inf:
+            raise ValueError(f"key 'margin_cap' is {margin_cap}, expected a number or +inf")
         scalars = {}
         for key in ("bias", "platt_a", "platt_b"):
             value = float(_scalar(raw, key, "f"))
@@ -379,6 +403,7 @@ class LinearScoreModel:
             feature_params=params,
             landmarks=landmarks.astype(np.float32) if kernel else None,
             gamma=gamma if kernel else 0.0,
+            margin_cap=margin_cap,
         )
 
 
@@ -611,7 +636,8 @@ def train_linear_svm(
 
 
 def calibrate(
-    model: LinearScoreModel, x: ArrayLike, y: ArrayLike, *, balanced: bool = True
+    model: LinearScoreModel, x: ArrayLike, y: ArrayLike, *, balanced: bool = True,
+    margin_cap: float | None = None,
 ) -> LinearScoreModel:
     """Refit a model's Platt sigmoid on held-out data ``(x, y)``, keeping its SVM.
 
@@ -629,9 +655,12 @@ def calibrate(
         x: held-out features ``(N, D)``.
         y: held-out labels ``(N,)`` in {0, 1} or {-1, 1}.
         balanced: move the offset to equal class priors.
+        margin_cap: the model's new ``margin_cap`` (the sigmoid is fitted on the capped
+            margins ``min(m, margin_cap)``); None keeps the model's own.
 
     Returns:
-        A new ``LinearScoreModel`` with the refitted ``platt_a``, ``platt_b``.
+        A new ``LinearScoreModel`` with the refitted ``platt_a``, ``platt_b`` (and
+        ``margin_cap``).
 
     Raises:
         ValueError: bad shapes or labels, a single class, or margins that do not rank the
@@ -643,7 +672,9 @@ def calibrate(
     if counts.min() == 0:
         raise ValueError(f"y must contain both classes, got {int(counts[0])} negatives and "
                          f"{int(counts[1])} positives")
-    a, b = _fit_platt(model.margin(xa), y01)
+    cap = model.margin_cap if margin_cap is None else margin_cap
+    model = dataclasses.replace(model, margin_cap=cap)  # validates the cap
+    a, b = _fit_platt(np.minimum(model.margin(xa), model.margin_cap), y01)
     if not a > 0.0:
         raise ValueError(f"the margins do not rank the classes (fitted Platt slope {a:.3g} <= 0)")
     if balanced:

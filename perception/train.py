@@ -44,6 +44,12 @@ FIT_FRACTION = 0.75
 SAME_SHAPE_KINDS = ("target", "shape_twin", "near_twin")  # HOG: "has the target's shape"
 SAME_COLOUR_KINDS = ("target", "colour_twin")  # H-S: "has the target's colour"
 CALIBRATION_KINDS = ("target", "shape_twin", "colour_twin", "near_twin")
+# Both scores are calibrated on margins capped at the SVM's unit margin (the edge of its
+# margin band): beyond it a crop is surely of the target's shape (HOG) or colour (H-S), but
+# the look-alikes share that, so it is no further evidence for the target
+# (``LinearScoreModel.margin_cap``). Measured on held-out crops: fused accuracy 0.953 ->
+# 0.962 (evaluator), 0.953 -> 0.967 (validation), with the target's own accuracy up too.
+MARGIN_CAP = 1.0
 VALIDATION_SCENE_BASE = 50_000
 # Evaluation scenes (perception.evaluate, agents.evaluate defaults) start at 900_000.
 
@@ -110,8 +116,8 @@ def main(argv: list[str] | None = None) -> dict:
     # feature's "no" (measured: fused held-out accuracy 0.92 with every crop, 0.95 with
     # look-alikes only).
     hard = np.isin(cal.kind, [KINDS.index(k) for k in CALIBRATION_KINDS])
-    hog = calibrate(hog, cal.hog[hard], cal.label[hard])
-    hs = calibrate(hs, cal.hs[hard], cal.label[hard])
+    hog = calibrate(hog, cal.hog[hard], cal.label[hard], margin_cap=MARGIN_CAP)
+    hs = calibrate(hs, cal.hs[hard], cal.label[hard], margin_cap=MARGIN_CAP)
     t_train = time.perf_counter() - t1
     args.out.mkdir(parents=True, exist_ok=True)
     hog.save(args.out / "hog.npz")

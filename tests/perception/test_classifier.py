@@ -373,3 +373,40 @@ def test_opencv_threads_setting_is_validated_and_applied() -> None:
         assert cv2.getNumThreads() == 1
     finally:
         cv2.setNumThreads(before)
+
+
+def test_margin_cap_limits_the_score_by_hand_computed_values(tmp_path: Path) -> None:
+    """score = tanh((a * min(m, cap) + b) / 2): with w = 1, bias 0, a = 2, b = -1, cap = 1
+    the margins 0.5, 1, 3 and -4 give tanh(0), tanh(0.5), tanh(0.5) and tanh(-4.5)."""
+    capped = LinearScoreModel(weights=np.array([1.0]), bias=0.0, platt_a=2.0, platt_b=-1.0,
+                              feature="synthetic", margin_cap=1.0)
+    x = np.array([[0.5], [1.0], [3.0], [-4.0]])
+    expected = [0.0, math.tanh(0.5), math.tanh(0.5), math.tanh(-4.5)]
+    np.testing.assert_allclose(capped.score(x), expected, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(capped.margin(x), x[:, 0])  # the margin itself is not capped
+    uncapped = LinearScoreModel(weights=np.array([1.0]), bias=0.0, platt_a=2.0, platt_b=-1.0,
+                                feature="synthetic")
+    assert uncapped.margin_cap == math.inf
+    assert uncapped.score(x)[2] == pytest.approx(math.tanh(2.5), abs=1e-15)
+    # saved and loaded exactly; a file written before the key existed loads uncapped
+    path = tmp_path / "m.npz"
+    capped.save(path)
+    assert LinearScoreModel.load(path).margin_cap == 1.0
+    _rewrite(path, drop=("margin_cap",))
+    assert LinearScoreModel.load(path).margin_cap == math.inf
+    with pytest.raises(ValueError, match="margin_cap"):
+        LinearScoreModel(weights=np.array([1.0]), bias=0.0, platt_a=1.0, platt_b=0.0,
+                         feature="synthetic", margin_cap=float("nan"))
+
+
+def test_calibrate_with_a_margin_cap_fits_the_sigmoid_on_capped_margins() -> None:
+    from perception.classifier import calibrate
+
+    x, y = _blobs(300, seed=3)
+    base = train_linear_svm(x, y, seed=0, feature="synthetic")
+    capped = calibrate(base, x, y, balanced=False, margin_cap=0.5)
+    a, b = _fit_platt(np.minimum(base.margin(x), 0.5), y)
+    assert (capped.platt_a, capped.platt_b, capped.margin_cap) == (a, b, 0.5)
+    top = x[base.margin(x) > 0.5]  # every margin above the cap has the same score
+    np.testing.assert_allclose(capped.score(top), math.tanh((a * 0.5 + b) / 2), atol=1e-15)
+    assert calibrate(capped, x, y).margin_cap == 0.5  # None keeps the model's cap
