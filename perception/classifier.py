@@ -231,8 +231,9 @@ class LinearScoreModel:
         (float64 ``(D,)``), ``bias``, ``platt_a``, ``platt_b`` (float64 scalars), ``dim``
         (int64 scalar), ``param_names`` (``<U32`` ``(P,)``), ``param_values`` (float64
         ``(P,)``), ``landmarks``, ``gamma``, ``margin_cap`` (float64 scalar, may be inf;
-        files without it load with ``+inf``). The file is written to a temporary name and renamed, so a crash never
-        leaves half a model behind. ``path`` is used as given (no ``.npz`` is appended).
+        files without it load with ``+inf``). The file is written to a temporary name and
+        renamed, so a crash never leaves half a model behind. ``path`` is used as given
+        (no ``.npz`` is appended).
         """
         path = os.fspath(path)
         names = list(self.feature_params)

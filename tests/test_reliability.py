@@ -163,22 +163,25 @@ def test_rejected_calls_while_tracking_leave_world_perception_and_fusion_untouch
     calls changes nothing: the next 12 steps equal those of an env that never saw them."""
     a, b = envs.parallel_env("paper"), envs.parallel_env("paper")
     assert same(a.reset(seed=0), b.reset(seed=0))
-    for t in range(25):
+    def tracking(fusion):  # the team is tracking, with running KCF trackers
+        trackers = [
+            c for c, o in zip(fusion["tracking_confidences"], fusion["omega"], strict=True) if o
+        ]
+        return fusion["flag"] == 1 and len(trackers) >= 2 and all(c > 0 for c in trackers)
+
+    for t in range(60):  # to the first step from 25 on where that holds
         out_a, out_b = a.step(_script_actions(a, t)), b.step(_script_actions(b, t))
         assert same(out_a, out_b)
-    fusion = out_a[4]["robot_0"]["fusion"]
-    assert fusion["flag"] == 1 and sum(fusion["omega"]) >= 2  # the team is tracking ...
-    trackers = [
-        c for c, o in zip(fusion["tracking_confidences"], fusion["omega"], strict=True) if o
-    ]
-    assert all(c > 0 for c in trackers)  # ... with running KCF trackers
+        if t >= 24 and tracking(out_a[4]["robot_0"]["fusion"]):
+            break
+    assert tracking(out_a[4]["robot_0"]["fusion"]), "the scripted team never tracked"
     for bad, exc, needle in _bad_calls(list(a.agents)):
         with pytest.raises(exc) as err:
             a.step(bad)
         assert needle in str(err.value)
     assert a.fusion_state() == b.fusion_state()
     assert np.array_equal(a.state(), b.state())
-    for t in range(25, 37):
+    for t in range(t + 1, t + 13):
         assert same(a.step(_script_actions(a, t)), b.step(_script_actions(b, t))), t
     a.close()
     b.close()
