@@ -36,20 +36,11 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from perception._checks import check_number
+
 __all__ = ["FreeSpace", "FreeSpaceConfig"]
 
 _PACK = np.array([1 << 16, 1 << 8, 1], dtype=np.int32)  # RGB -> one integer per colour
-
-
-def _check_number(name: str, value: object, low: float, high: float, *,
-                  low_open: bool = False, integer: bool = False) -> None:
-    kind = "an integer" if integer else "a number"
-    ok = isinstance(value, int) if integer else isinstance(value, (int, float))
-    ok = ok and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (low < value if low_open else low <= value) and value <= high
-    if not ok:
-        bracket = "(" if low_open else "["
-        raise ValueError(f"{name} must be {kind} in {bracket}{low}, {high}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -74,11 +65,11 @@ class FreeSpaceConfig:
     min_floor_fraction: float = 0.25
 
     def __post_init__(self) -> None:
-        _check_number("sectors", self.sectors, 1, 64, integer=True)
-        _check_number("colour_tolerance", self.colour_tolerance, 0, 64, integer=True)
-        _check_number("max_range_m", self.max_range_m, 0.0, 100.0, low_open=True)
-        _check_number("floor_rows", self.floor_rows, 1, 16, integer=True)
-        _check_number("min_floor_fraction", self.min_floor_fraction, 0.0, 1.0, low_open=True)
+        check_number("sectors", self.sectors, 1, 64, integer=True)
+        check_number("colour_tolerance", self.colour_tolerance, 0, 64, integer=True)
+        check_number("max_range_m", self.max_range_m, 0.0, 100.0, low_open=True)
+        check_number("floor_rows", self.floor_rows, 1, 16, integer=True)
+        check_number("min_floor_fraction", self.min_floor_fraction, 0.0, 1.0, low_open=True)
 
 
 class FreeSpace:
@@ -104,12 +95,12 @@ class FreeSpace:
         config = FreeSpaceConfig() if config is None else config
         if not isinstance(config, FreeSpaceConfig):
             raise ValueError(f"config must be a FreeSpaceConfig or None, got {type(config)!r}")
-        _check_number("width", width, 1, 4096, integer=True)
-        _check_number("height", height, 1, 4096, integer=True)
-        _check_number("fov_deg", fov_deg, 0.0, 180.0, low_open=True)
-        _check_number("mount_height_m", mount_height_m, 0.0, 100.0, low_open=True)
-        _check_number("pitch_deg", pitch_deg, -90.0, 90.0)
-        _check_number("mount_forward_m", mount_forward_m, -100.0, 100.0)
+        check_number("width", width, 1, 4096, integer=True)
+        check_number("height", height, 1, 4096, integer=True)
+        check_number("fov_deg", fov_deg, 0.0, 180.0, low_open=True)
+        check_number("mount_height_m", mount_height_m, 0.0, 100.0, low_open=True)
+        check_number("pitch_deg", pitch_deg, -90.0, 90.0)
+        check_number("mount_forward_m", mount_forward_m, -100.0, 100.0)
         if config.sectors > width:
             raise ValueError(f"config.sectors must be at most the image width {width}, "
                              f"got {config.sectors}")

@@ -63,6 +63,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import fft as sfft
 
+from perception._checks import check_number
+
 __all__ = [
     "KCF_FEATURE_TYPES",
     "MIN_BOX_SIZE_PX",
@@ -88,22 +90,6 @@ Box = tuple[float, float, float, float]
 
 
 # ---------------------------------------------------------------------------- config
-
-
-def _check_real(name: str, value: Any, low: float, high: float, *, low_open: bool) -> None:
-    ok = isinstance(value, (int, float, np.floating)) and not isinstance(value, bool)
-    if ok:
-        v = float(value)
-        ok = math.isfinite(v) and (v > low if low_open else v >= low) and v <= high
-    if not ok:
-        bracket = "(" if low_open else "["
-        raise ValueError(f"KCFConfig.{name} must be in {bracket}{low}, {high}], got {value!r}")
-
-
-def _check_int(name: str, value: Any, low: int, high: int) -> None:
-    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool)
-    if not ok or not low <= int(value) <= high:
-        raise ValueError(f"KCFConfig.{name} must be an integer in [{low}, {high}], got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,16 +133,20 @@ class KCFConfig:
             value = getattr(self, name)
             if isinstance(value, list):
                 object.__setattr__(self, name, tuple(value))
-        _check_real("padding", self.padding, 0.5, 4.0, low_open=False)
-        _check_real("kernel_sigma", self.kernel_sigma, 0.0, 10.0, low_open=True)
-        _check_real("regularisation", self.regularisation, 0.0, 1.0, low_open=True)
-        _check_real("learning_rate", self.learning_rate, 0.0, 1.0, low_open=True)
-        _check_real("output_sigma_factor", self.output_sigma_factor, 0.0, 1.0, low_open=True)
-        _check_int("cell_size", self.cell_size, 1, 8)
-        _check_int("template_size", self.template_size, max(16, 4 * int(self.cell_size)), 256)
-        _check_int("hog_bins", self.hog_bins, 4, 18)
-        _check_real("scale_penalty", self.scale_penalty, 0.0, 1.0, low_open=True)
-        _check_real("update_threshold", self.update_threshold, 0.0, 1.0, low_open=False)
+        for name, low, high, low_open in (
+            ("padding", 0.5, 4.0, False),
+            ("kernel_sigma", 0.0, 10.0, True),
+            ("regularisation", 0.0, 1.0, True),
+            ("learning_rate", 0.0, 1.0, True),
+            ("output_sigma_factor", 0.0, 1.0, True),
+            ("scale_penalty", 0.0, 1.0, True),
+            ("update_threshold", 0.0, 1.0, False),
+        ):
+            check_number(f"KCFConfig.{name}", getattr(self, name), low, high, low_open=low_open)
+        check_number("KCFConfig.cell_size", self.cell_size, 1, 8, integer=True)
+        check_number("KCFConfig.template_size", self.template_size,
+                     max(16, 4 * int(self.cell_size)), 256, integer=True)
+        check_number("KCFConfig.hog_bins", self.hog_bins, 4, 18, integer=True)
         if (
             not isinstance(self.features, tuple)
             or not self.features
@@ -172,7 +162,7 @@ class KCFConfig:
                 f"KCFConfig.scales must be a non-empty tuple of floats, got {self.scales!r}"
             )
         for s in self.scales:
-            _check_real("scales[i]", s, 0.5, 2.0, low_open=False)
+            check_number("KCFConfig.scales[i]", s, 0.5, 2.0)
         if 1.0 not in self.scales or len(set(self.scales)) != len(self.scales):
             raise ValueError(
                 f"KCFConfig.scales must be distinct and include 1.0, got {self.scales!r}"

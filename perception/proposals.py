@@ -20,6 +20,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from perception._checks import check_number
+
 
 @dataclass(frozen=True)
 class ProposalConfig:
@@ -61,11 +63,10 @@ class ProposalConfig:
             ("min_area_px", 1, 10_000), ("min_side_px", 2, 64),
             ("max_boxes", 1, 256),
         ):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or not low <= value <= high:
-                raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-        if not (isinstance(self.grow_bottom, (int, float)) and 0.0 <= self.grow_bottom <= 1.0):
-            raise ValueError(f"grow_bottom must be in [0, 1], got {self.grow_bottom!r}")
+            check_number(name, getattr(self, name), low, high, integer=True)
+            object.__setattr__(self, name, int(getattr(self, name)))
+        check_number("grow_bottom", self.grow_bottom, 0.0, 1.0)
+        object.__setattr__(self, "grow_bottom", float(self.grow_bottom))
 
 
 class ProposalExtractor:

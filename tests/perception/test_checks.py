@@ -1,0 +1,49 @@
+"""The shared number check of the perception configs."""
+
+import math
+
+import numpy as np
+import pytest
+
+from perception import FreeSpaceConfig, KCFConfig
+from perception._checks import check_number
+from perception.proposals import ProposalConfig
+
+
+@pytest.mark.parametrize("value", [0.5, 4, 4.0, np.float32(1.5), np.int64(2)])
+def test_numbers_in_the_closed_range_pass(value):
+    check_number("padding", value, 0.5, 4.0)
+
+
+@pytest.mark.parametrize("value", [0.49, 4.01, math.nan, math.inf, -math.inf, True,
+                                   np.bool_(True), "1", None, [1.0]])
+def test_anything_else_is_refused_with_name_range_and_value(value):
+    with pytest.raises(ValueError) as err:
+        check_number("padding", value, 0.5, 4.0)
+    assert str(err.value) == f"padding must be a number in [0.5, 4.0], got {value!r}"
+
+
+def test_open_low_end_and_integers():
+    with pytest.raises(ValueError, match=r"^sigma must be a number in \(0.0, 1.0\], got 0.0$"):
+        check_number("sigma", 0.0, 0.0, 1.0, low_open=True)
+    check_number("sigma", 1e-12, 0.0, 1.0, low_open=True)
+    check_number("bins", np.int32(9), 4, 18, integer=True)
+    for bad in (9.0, np.float64(9.0), 3, 19, False):
+        with pytest.raises(ValueError, match=r"^bins must be an integer in \[4, 18\], got "):
+            check_number("bins", bad, 4, 18, integer=True)
+
+
+def test_every_config_uses_it():
+    with pytest.raises(ValueError, match=r"^KCFConfig.padding must be a number in \[0.5, 4.0\]"):
+        KCFConfig(padding=0.1)
+    with pytest.raises(ValueError, match=r"^KCFConfig.hog_bins must be an integer in \[4, 18\]"):
+        KCFConfig(hog_bins=3.0)
+    with pytest.raises(ValueError, match=r"^sectors must be an integer in \[1, 64\]"):
+        FreeSpaceConfig(sectors=0)
+    with pytest.raises(ValueError, match=r"^hue_bins must be an integer in \[1, 36\]"):
+        ProposalConfig(hue_bins=np.int64(0))
+    with pytest.raises(ValueError, match=r"^grow_bottom must be a number in \[0.0, 1.0\]"):
+        ProposalConfig(grow_bottom=True)
+    # numpy integers are stored as Python ints (OpenCV takes them as plain scalars)
+    config = ProposalConfig(hue_bins=np.int64(6))
+    assert type(config.hue_bins) is int and config == ProposalConfig()
