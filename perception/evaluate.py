@@ -84,7 +84,7 @@ def proposal_report(scenes: int, views: int, seed: int) -> dict:
     from envs.crops import MIN_TARGET_BOX_PX, box_iou, mask_boxes, place_view
     from envs.layout import random_layout, sample_light
     from envs.scenarios import make_config
-    from envs.world import NUM_ROBOTS, World
+    from envs.world import NUM_ROBOTS, CameraFrame, World
     from perception.proposals import ProposalExtractor
 
     rng = np.random.default_rng(seed)
@@ -102,11 +102,12 @@ def proposal_report(scenes: int, views: int, seed: int) -> dict:
                     continue
                 light = sample_light(cfg, rng) if cfg.light_mode != "fixed" else \
                     world.layout.lights[0]
-                rgb, seg = world.camera.render(world.client, world.camera_pose(0), light)
+                pose = world.camera_pose(0)
+                rgb, seg = world.camera.render(world.client, pose, light)
                 box = mask_boxes(seg, [world.body_ids[0]]).get(world.body_ids[0])
                 if box is None or box[2] < MIN_TARGET_BOX_PX[0] or box[3] < MIN_TARGET_BOX_PX[1]:
                     continue
-                if world.visible_fraction(0) < 0.5:
+                if world.visible_fraction(0, CameraFrame(rgb, seg, pose)) < 0.5:
                     continue
                 total += 1
                 boxes = proposals(rgb)
@@ -139,7 +140,7 @@ def tracking_report(models, sequences: int, frames: int, seed: int,
     from envs.crops import mask_boxes, place_view
     from envs.layout import random_layout, sample_light
     from envs.scenarios import make_config
-    from envs.world import NUM_ROBOTS, World
+    from envs.world import NUM_ROBOTS, CameraFrame, World
     from perception.pipeline import RobotPerception, box_iou
 
     rng = np.random.default_rng(seed)
@@ -154,10 +155,11 @@ def tracking_report(models, sequences: int, frames: int, seed: int,
         started = False
         for _ in range(20):  # a start view where the target is well visible
             place_view(world, rng, 0, distance_range_m=(1.0, 2.5))
-            rgb, seg = world.camera.render(world.client, world.camera_pose(0),
-                                           world.layout.lights[0])
+            pose = world.camera_pose(0)
+            rgb, seg = world.camera.render(world.client, pose, world.layout.lights[0])
             box = mask_boxes(seg, [target]).get(target)
-            if box is not None and box[2] >= 10 and box[3] >= 8 and world.visible_fraction(0) > 0.8:
+            if (box is not None and box[2] >= 10 and box[3] >= 8
+                    and world.visible_fraction(0, CameraFrame(rgb, seg, pose)) > 0.8):
                 started = True
                 break
         if not started:
