@@ -3,7 +3,8 @@
 The observation is the three robots' observation vectors concatenated in robot order
 (``robot_0`` first, ``3 * envs.observations.SIZE`` floats), the action is the three
 ``(speed, turn)`` commands concatenated (``Box(-1, 1, (6,))``) and the reward is the team
-reward of the parallel env (the same value every robot gets there).
+reward of the parallel env (``reward_components["total"]``: the value every robot gets
+there, or with ``reward_mode="contribution"`` the sum of the robots' own rewards).
 
     >>> import gymnasium
     >>> import agents.central  # registers the id
@@ -145,11 +146,12 @@ class CentralTrackingEnv(gymnasium.Env):
                 f"and dtype {joint.dtype}"
             )
         actions = {a: joint[2 * j : 2 * j + 2] for j, a in enumerate(self.agents)}
-        observations, rewards, terminations, truncations, infos = self._env.step(actions)
+        observations, _, terminations, truncations, infos = self._env.step(actions)
         first = self.agents[0]
         terminated = bool(terminations[first])
         truncated = bool(truncations[first]) and not terminated
-        reward = float(rewards[first])
+        # the team's reward (every robot's in the team modes, their sum in "contribution")
+        reward = float(infos[first]["reward_components"]["total"])
         return (
             self._joint(observations),
             reward,

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-REWARD_MODES = ("visibility", "confidence")
+REWARD_MODES = ("visibility", "confidence", "contribution")
 LIGHT_MODES = ("fixed", "per_episode", "per_camera")
 LAYOUTS = ("random", "paper")
 FUSION_MODES = ("adaptive", "fixed", "single", "hog", "hs")

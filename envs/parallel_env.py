@@ -212,7 +212,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
             free_space.reset()
         self._fusion.reset()
         self._sense()
-        infos = self._infos(self._reward_components())
+        infos = self._infos(*self._reward_components())
         return self._observations(), infos
 
     # -------------------------------------------------------------------------- step
@@ -262,12 +262,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._world.advance_objects()
         self._cycle += 1
         self._sense()
-        components = self._reward_components()
-        reward = float(components["total"])
+        components, own = self._reward_components()
         obs = self._observations()
-        infos = self._infos(components)
+        infos = self._infos(components, own)
         truncated = self._cycle >= self.max_cycles
-        rewards = {a: reward for a in self.agents}
+        rewards = {a: float(own[j]) for j, a in enumerate(self.agents)}
         terminations = {a: False for a in self.agents}
         truncations = {a: truncated for a in self.agents}
         if truncated:
@@ -314,13 +313,20 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._on_target = bool(out.decision and out.estimate_xy is not None and np.hypot(
             out.estimate_xy[0] - tx, out.estimate_xy[1] - ty) <= ON_TARGET_RADIUS_M)
 
-    def _reward_components(self) -> dict[str, float]:
-        """Team reward, shared by all robots (documented in the README).
+    def _reward_components(self) -> tuple[dict[str, float], np.ndarray]:
+        """The team reward's components (documented in the README) and each robot's own
+        reward (3,).
 
         ``visibility``: mean visible fraction of the target over the robots (ground truth).
         ``confidence``: V / 3 clipped to [0, 1] when the team decision is on the true target,
         minus ``false_lock_penalty`` when the team decides on anything else.
-        Both modes subtract ``collision_penalty`` per robot whose move was blocked.
+        Both modes subtract ``collision_penalty`` per robot whose move was blocked, and
+        every robot gets the team's ``total``.
+        ``contribution``: robot j gets its own term of the vote, ``w_j d_j(z*) / 3``, when
+        the decision is on the true target, minus a third of ``false_lock_penalty`` when it
+        is not, minus ``collision_penalty`` if its own move was blocked; ``total`` (the
+        team's) is the sum over the robots: V / 3 unclipped, the whole lock penalty and
+        every collision.
         """
         cfg = self.config
         out = self._fused
@@ -330,13 +336,22 @@ class MultiRobotTrackingEnv(ParallelEnv):
         confidence = float(np.clip(out.V / 3.0, 0.0, 1.0)) if self._on_target else 0.0
         penalty = cfg.collision_penalty * collisions
         lock_penalty = cfg.false_lock_penalty if false_lock else 0.0
-        if cfg.reward_mode == "visibility":
-            total = visibility - penalty
+        own_terms = out.vote_terms / 3.0 if self._on_target else np.zeros(NUM_ROBOTS)
+        if cfg.reward_mode == "contribution":
+            own = (own_terms - lock_penalty / NUM_ROBOTS
+                   - cfg.collision_penalty * self._collided.astype(np.float64))
+            total = float(own.sum())
         else:
-            total = confidence - lock_penalty - penalty
+            if cfg.reward_mode == "visibility":
+                total = visibility - penalty
+            else:
+                total = confidence - lock_penalty - penalty
+            own = np.full(NUM_ROBOTS, total)
         return {"visibility": visibility, "confidence": confidence,
+                "contribution": float(own_terms.sum()),
                 "false_lock": float(false_lock), "false_lock_penalty": -lock_penalty,
-                "collisions": float(collisions), "collision_penalty": -penalty, "total": total}
+                "collisions": float(collisions), "collision_penalty": -penalty,
+                "total": total}, own
 
     def _observations(self) -> dict[str, np.ndarray]:
         """Every robot's observation row (fields in ``envs.observations``), all robots at
@@ -429,6 +444,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
             "voting_weights": tuple(float(w) for w in out.voting_weights),
             "feature_weights": tuple(tuple(float(v) for v in row) for row in out.feature_weights),
             "fused_scores": tuple(float(d) for d in out.fused_scores),
+            "vote_terms": tuple(float(t) for t in out.vote_terms),
             "estimate_xy": None if out.estimate_xy is None else
             (float(out.estimate_xy[0]), float(out.estimate_xy[1])),
             "tracking_confidences": tuple(m.tracking_confidence for m in self._measurements),
@@ -460,12 +476,12 @@ class MultiRobotTrackingEnv(ParallelEnv):
             "decision_on_target": self._on_target,
         }
 
-    def _infos(self, components: dict[str, float]) -> dict[str, dict]:
+    def _infos(self, components: dict[str, float], own: np.ndarray) -> dict[str, dict]:
         fusion = self.fusion_state()
         return {
             agent: {"ground_truth": self.ground_truth(j),
                     "fusion": fusion,
-                    "reward_components": dict(components),
+                    "reward_components": {**components, "own": float(own[j])},
                     "collided": bool(self._collided[j]),
                     "cycle": self._cycle}
             for j, agent in enumerate(self.possible_agents)

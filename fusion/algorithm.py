@@ -296,6 +296,9 @@ class FusionOutput:
         feature_weights: ``lambda_{j,k}`` after the step, (J, K), finite, >= 0.
         fused_scores: ``d_j(z*)`` (eq. 1) as used for the decision, (J,); 0 where robot j
             has no candidate in z* or there is no decision.
+        vote_terms: Each robot's term ``w_j d_j(z*)`` of the team vote V of the decision
+            (eq. 2), (J,): they sum to V (up to rounding); 0 for a robot that does not vote
+            for z* and without a decision.
         region_centres: World regions' centres (M, 2).
         region_votes: ``V(z)`` of every region (M,) under the step's Omega and weights.
         region_members: (M, J) candidate index of robot j in region m, -1 if none.
@@ -312,6 +315,7 @@ class FusionOutput:
     voting_weights: FloatArray
     feature_weights: FloatArray
     fused_scores: FloatArray
+    vote_terms: FloatArray
     region_centres: FloatArray
     region_votes: FloatArray
     region_members: IntArray
@@ -469,6 +473,7 @@ class TeamFusion:
         vote: float = 0.0,
         fused: FloatArray | None = None,
         start: npt.NDArray[np.bool_] | None = None,
+        terms: FloatArray | None = None,
     ) -> FusionOutput:
         num_robots = self._config.num_robots
         if region >= 0:
@@ -485,6 +490,7 @@ class TeamFusion:
             voting_weights=_readonly(self._w),
             feature_weights=_readonly(self._lam),
             fused_scores=_readonly(np.zeros(num_robots) if fused is None else fused),
+            vote_terms=_readonly(np.zeros(num_robots) if terms is None else terms),
             region_centres=regions.centres,  # (read-only already, as associate returns it)
             region_votes=_readonly(region_votes),
             region_members=regions.members,  # (read-only int64 already)
@@ -519,8 +525,10 @@ class TeamFusion:
         self._flag = 1
         self._omega = trackers
         self._estimate = self._estimate_from(items, regions, best, trackers)
+        terms = self._w * voters[best] * scores[best]
         return self._output(
-            items, regions, votes, best, votes[best], scores[best] * present[best], trackers
+            items, regions, votes, best, votes[best], scores[best] * present[best], trackers,
+            terms,
         )
 
     def _track(
@@ -580,6 +588,7 @@ class TeamFusion:
             return self._output(items, regions, votes)
 
         here = present[region]
+        terms = self._w * (here & omega) * scores[region]  # (before the leavers' reset)
         stay = omega & here & (scores[region] >= 0.0)
         self._reinitialise(omega & ~stay)
         initial_scores, _ = self._region_scores(
@@ -596,4 +605,4 @@ class TeamFusion:
             restart[j] = items[j].tracked_index != int(members[j])
         self._omega = new_omega
         self._estimate = self._estimate_from(items, regions, region, new_omega)
-        return self._output(items, regions, votes, region, vote, fused, restart)
+        return self._output(items, regions, votes, region, vote, fused, restart, terms)

@@ -181,7 +181,8 @@ def test_rejected_calls_while_tracking_leave_world_perception_and_fusion_untouch
         assert needle in str(err.value)
     assert a.fusion_state() == b.fusion_state()
     assert np.array_equal(a.state(), b.state())
-    for t in range(t + 1, t + 13):
+    first = t + 1
+    for t in range(first, first + 12):
         assert same(a.step(_script_actions(a, t)), b.step(_script_actions(b, t))), t
     a.close()
     b.close()

@@ -238,6 +238,36 @@ def test_info_separates_ground_truth():
         assert "reward_components" in info
 
 
+def test_contribution_reward_gives_each_robot_its_own_term_of_the_vote():
+    """reward_mode="contribution": robot j gets w_j d_j(z*) / 3 of the decision on the
+    target (its term of V), a third of the false-lock penalty, its own collision penalty;
+    the team total is their sum. The trajectory is the confidence mode's."""
+    kw = {"max_cycles": 60, "false_lock_penalty": 0.6, "collision_penalty": 0.2}
+    own_env = envs.parallel_env("hard", reward_mode="contribution", **kw)
+    team_env = envs.parallel_env("hard", reward_mode="confidence", **kw)
+    own_out, team_out = rollout(own_env, 60, seed=3), rollout(team_env, 60, seed=3)
+    kinds = set()
+    for (obs, rew, infos), (t_obs, t_rew, t_infos) in zip(own_out[1:], team_out[1:], strict=True):
+        assert same(obs, t_obs)
+        fusion, first = infos["robot_0"]["fusion"], infos["robot_0"]["reward_components"]
+        assert fusion == t_infos["robot_0"]["fusion"]
+        assert sum(fusion["vote_terms"]) == pytest.approx(fusion["V"], abs=1e-12)
+        on_target = infos["robot_0"]["ground_truth"]["decision_on_target"]
+        lock = 0.6 / 3 if fusion["decision"] and not on_target else 0.0
+        for j, a in enumerate(envs.AGENTS):
+            term = fusion["vote_terms"][j] / 3 if on_target else 0.0
+            expected = term - lock - 0.2 * infos[a]["collided"]
+            assert rew[a] == pytest.approx(expected, abs=1e-12)
+            assert infos[a]["reward_components"]["own"] == rew[a]
+            assert t_rew[a] == t_infos[a]["reward_components"]["total"]  # team modes: all equal
+        assert first["total"] == pytest.approx(sum(rew.values()), abs=1e-12)
+        kinds.add("on target" if on_target else "lock" if lock else "none")
+        kinds.update("collided" for a in envs.AGENTS if infos[a]["collided"])
+    assert {"on target", "none"} <= kinds  # (the rollout exercises both)
+    own_env.close()
+    team_env.close()
+
+
 def test_visibility_reward_matches_visible_fractions():
     env = envs.parallel_env("clear", reward_mode="visibility", max_cycles=30)
     out = rollout(env, 20, seed=6)

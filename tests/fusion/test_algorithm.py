@@ -59,6 +59,7 @@ def test_search_to_decision_with_two_robots():
     assert out.tracking == (True, True, False)
     assert out.start_tracking == (True, True, False)
     np.testing.assert_allclose(out.fused_scores, [d0, d1, 0.0], atol=1e-12)
+    np.testing.assert_allclose(out.vote_terms, [0.5 * d0, 0.5 * d1, 0.0], atol=1e-12)
     np.testing.assert_array_equal(out.target_box_index, [1, 0, -1])
     np.testing.assert_allclose(out.estimate_xy, [1.05, 1.0], atol=1e-12)
     # The distractor region has V = 0.5 * (0.45 - 0.45) = 0 and loses the argmax.
@@ -146,6 +147,7 @@ def test_tracking_updates_weights_by_eqs_11_and_15():
     np.testing.assert_allclose(out.feature_weights, [lam0, lam1, [0.5, 0.5]], atol=1e-12)
     np.testing.assert_allclose(out.fused_scores, [d0, d1, 0.0], atol=1e-12)
     assert out.V == pytest.approx(w0 * d0 + w1 * d1, abs=1e-12)
+    np.testing.assert_allclose(out.vote_terms, [w0 * d0, w1 * d1, 0.0], atol=1e-12)
     expected_xy = (w0 * np.array(near(0.0)) + w1 * np.array(near(0.1))) / (w0 + w1)
     np.testing.assert_allclose(out.estimate_xy, expected_xy, atol=1e-12)
     assert out.start_tracking == (False, False, False)  # both already track their box
@@ -168,6 +170,10 @@ def test_tracking_robot_with_negative_score_exits_and_is_reinitialised():
     )
     assert out.decision and out.omega == (True, False, False)
     assert out.fused_scores[1] == pytest.approx(-lam1, abs=1e-12)
+    # The leaver's term is its vote with the weight it had (not the reset 0.5).
+    np.testing.assert_allclose(
+        out.vote_terms,
+        [w_eq11(1.0) * 2 * lam_eq15(1.0) * 0.9, -w_eq11(0.8) * lam1 * 1.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(out.voting_weights[1], 0.5)
     np.testing.assert_allclose(out.feature_weights[1], [0.5, 0.5])
     np.testing.assert_allclose(out.estimate_xy, near(0.0), atol=1e-12)
@@ -476,6 +482,9 @@ def test_random_sequences_keep_weights_finite_and_omega_valid():
             assert np.isfinite(out.V) and np.isfinite(out.region_votes).all()
             assert len(out.omega) == 3 and out.flag in (0, 1)
             assert out.decision == (out.estimate_xy is not None) == (out.target_region >= 0)
+            assert out.vote_terms.sum() == pytest.approx(out.V, abs=1e-12)
+            if not out.decision:
+                assert not out.vote_terms.any()
             if mode == "single":
                 assert not out.omega[0] and not out.omega[1]
             if out.flag == 1:
