@@ -3,7 +3,7 @@
 Usage::
 
     python -m agents.train --timesteps 200000 --scenario hard --seed 0 --out runs/train \\
-        [--mode shared|central] [--n-envs 2] [--reward-mode confidence|visibility] \\
+        [--mode shared|central] [--n-envs 2] [--reward-mode confidence|visibility|contribution] \\
         [--eval-every 10000] [--eval-episodes 3] [--checkpoint-every 50000] \\
         [--tensorboard] [--resume PATH.zip] [--max-cycles N] [--no-progress]
 
