@@ -14,9 +14,12 @@ from perception.features import (
     HOG_NBINS,
     HOG_WIN_SIZE,
     HS_DIM,
+    HS_FLOOR_TOLERANCE,
+    HS_HUE_OFFSET,
     HS_SAT_BINS,
     extract_features,
     feature_parameters,
+    floor_colour,
     hog_features,
     hs_histograms,
 )
@@ -90,7 +93,8 @@ def test_dark_pixels_are_ignored_and_an_all_dark_crop_still_sums_to_one() -> Non
     image[20:50, 30:60] = (0, 0, 255)  # blue half
     image[20:50, 60:90] = (3, 1, 0)  # nearly black: noisy hue/saturation
     hs = hs_histograms(image, [[30, 20, 60, 30]])[0]
-    blue_hue_bin = int(120 // (180 / 16))  # OpenCV hue of blue is 120
+    blue_hue_bin = int((120 + HS_HUE_OFFSET) // (180 / 16))  # OpenCV hue of blue is 120
+    assert blue_hue_bin == 11
     assert hs[blue_hue_bin * HS_SAT_BINS + HS_SAT_BINS - 1] == pytest.approx(1.0)
     dark = hs_histograms(image, [[62, 22, 20, 20]])[0]
     assert dark.sum() == pytest.approx(1.0)
@@ -100,8 +104,66 @@ def test_hsv_input_gives_the_same_histograms() -> None:
     image = _textured_image(3)
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
     np.testing.assert_array_equal(
-        hs_histograms(image, BOXES), hs_histograms(hsv, BOXES, is_hsv=True)
+        hs_histograms(image, BOXES), hs_histograms(image, BOXES, hsv=hsv)
     )
+
+
+def test_hue_bins_are_centred_on_hue_zero() -> None:
+    # hue h falls in bin floor(((h + 6) mod 180) / 11.25): bin 0 holds hues 174 .. 5
+    expected = {174: 0, 179: 0, 0: 0, 5: 0, 6: 1, 16: 1, 17: 2, 173: 15, 163: 15, 162: 14}
+    assert HS_HUE_OFFSET == 6
+    hsv = np.zeros((H, W, 3), dtype=np.uint8)
+    hsv[..., 1:] = 255
+    for i, hue in enumerate(expected):
+        hsv[:8, 8 * i : 8 * i + 8, 0] = hue
+    image = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+    image[-2:] = _textured_image()[-2:]  # no floor colour: every pixel counts
+    assert floor_colour(image) is None
+    boxes = [[8 * i, 0, 8, 8] for i in range(len(expected))]
+    hs = hs_histograms(image, boxes, hsv=hsv)
+    for row, (hue, hue_bin) in zip(hs, expected.items(), strict=True):
+        assert row[hue_bin * HS_SAT_BINS + HS_SAT_BINS - 1] == pytest.approx(1.0), hue
+
+
+def _red_car_on_a_tinted_floor() -> np.ndarray:
+    image = np.zeros((H, W, 3), dtype=np.uint8)
+    image[40:, :] = (150, 170, 120)  # greenish floor: HSV (42, 75, 170)
+    image[30:40, 40:50] = (255, 0, 0)  # red object: HSV (0, 255, 255)
+    return image
+
+
+def test_floor_colour_is_the_majority_colour_of_the_bottom_rows() -> None:
+    image = _red_car_on_a_tinted_floor()
+    assert floor_colour(image) == (150, 170, 120)
+    image[-2:, : W // 2] = (90, 90, 90)  # exactly half: no majority
+    assert floor_colour(image) is None
+    image[-1, W // 2] = (90, 90, 90)  # one pixel more than half
+    assert floor_colour(image) == (90, 90, 90)
+
+
+def test_floor_pixels_are_left_out_of_the_histogram() -> None:
+    image = _red_car_on_a_tinted_floor()
+    box = [[40, 30, 10, 20]]  # 10 x 20 px: 10 x 10 red above 10 x 10 floor
+    red_bin = 0 * HS_SAT_BINS + 7  # hue 0, saturation 255 // 32 = 7
+    floor_bin = int((42 + HS_HUE_OFFSET) // (180 / 16)) * HS_SAT_BINS + 75 // 32
+    assert floor_bin == 4 * 8 + 2
+    hs = hs_histograms(image, box)[0]
+    assert hs[red_bin] == pytest.approx(1.0)  # the floor's 100 px are left out
+    # within the tolerance of the floor colour is floor; beyond it is not
+    image[45:50, 40:50] = np.array((150, 170, 120)) + HS_FLOOR_TOLERANCE
+    assert hs_histograms(image, box)[0][red_bin] == pytest.approx(1.0)
+    image[45:50, 40:50] = (150, 170 + HS_FLOOR_TOLERANCE + 1, 120)
+    assert hs_histograms(image, box)[0][red_bin] == pytest.approx(100 / 150)
+    # no floor colour in the bottom rows: every pixel counts (100 red, 100 floor)
+    image = _red_car_on_a_tinted_floor()
+    image[-2:, ::2] = (90, 90, 90)
+    hs = hs_histograms(image, box)[0]
+    assert hs[red_bin] == pytest.approx(0.5) and hs[floor_bin] == pytest.approx(0.5)
+    # a crop of floor only falls back to the whole crop's histogram
+    image = _red_car_on_a_tinted_floor()
+    assert hs_histograms(image, [[60, 60, 10, 10]])[0][floor_bin] == pytest.approx(1.0)
+    # the batched extraction agrees
+    np.testing.assert_array_equal(extract_features(image, box)[1], hs_histograms(image, box))
 
 
 def test_vertical_and_horizontal_edges_fill_the_expected_orientation_bins() -> None:
