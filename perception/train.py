@@ -35,6 +35,7 @@ import numpy as np
 
 from perception.classifier import calibrate, fit_kernel_svm, fit_linear_svm
 from perception.models import DEFAULT_MODEL_DIR
+from perception.threads import set_blas_threads
 
 TRAIN_SCENE_BASE = 10_000
 # Training scenes split: the first FIT_FRACTION fit the SVMs, the rest calibrate them.
@@ -89,6 +90,9 @@ def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     from envs.crops import KINDS, render_crops  # simulator side; see the module docstring
 
+    # One BLAS thread: a threaded BLAS sums the SVMs' products in another order, so the
+    # model files would depend on the machine's core count (1e-6 apart), not on the seed.
+    set_blas_threads(1)
     t0 = time.perf_counter()
     n_fit = min(args.scenes - 1, max(1, int(round(args.scenes * FIT_FRACTION))))
     fit = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit)], args.views, seed=args.seed)
