@@ -307,14 +307,17 @@ def _hue_offset_lut() -> NDArray[np.uint8]:
     return lut.reshape(256, 1, 3)
 
 
-def floor_colour(image: NDArray[np.uint8]) -> tuple[int, int, int] | None:
+def floor_colour(
+    image: NDArray[np.uint8], rows: int = HS_FLOOR_ROWS
+) -> tuple[int, int, int] | None:
     """The frame's floor colour: the RGB colour of more than half of the pixels of the
-    bottom ``HS_FLOOR_ROWS`` rows, or None if no colour covers that many.
+    bottom ``rows`` rows, or None if no colour covers that many (also the free-space
+    stage's per-frame vote, ``perception.freespace``).
 
     Such a colour, if any, is the per-channel median of those pixels, so the median is the
     only candidate and one count checks it.
     """
-    bottom = image[-HS_FLOOR_ROWS:]
+    bottom = image[-rows:]
     n = bottom.shape[0] * bottom.shape[1]
     c = tuple(int(v) for v in np.partition(bottom.reshape(n, 3), n // 2, axis=0)[n // 2])
     if 2 * cv2.countNonZero(cv2.inRange(bottom, c, c)) > n:

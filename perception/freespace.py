@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception._checks import check_number
+from perception.features import floor_colour
 
 __all__ = ["FreeSpace", "FreeSpaceConfig"]
 
@@ -132,7 +133,7 @@ class FreeSpace:
         self._columns = np.arange(width)
         self._sector_starts = (np.arange(config.sectors) * width) // config.sectors
         self._blocked = np.full(config.sectors, self.min_range_m)
-        self._votes: dict[int, int] = {}  # floor colour (packed RGB) -> frames that voted
+        self._votes: dict[tuple[int, int, int], int] = {}  # floor RGB -> frames that voted
 
     def reset(self) -> None:
         """Forget the floor colour (at the start of an episode: a new light)."""
@@ -156,24 +157,21 @@ class FreeSpace:
                 f"image must be a ({self.height}, {self.width}, 3) uint8 RGB array, got "
                 f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}")
         cfg = self.config
-        bottom = image[self.height - cfg.floor_rows:].reshape(-1, 3).astype(np.int32)
-        packed = bottom @ _PACK  # (r << 16) | (g << 8) | b
-        # A colour that covers more than half of the bottom rows is their middle element
-        # once sorted; such a frame votes for it as the floor colour.
-        n = len(packed)
-        candidate = int(np.partition(packed, n // 2)[n // 2])
-        if 2 * int(np.count_nonzero(packed == candidate)) > n:
-            self._votes[candidate] = self._votes.get(candidate, 0) + 1
+        # A frame in which one colour covers more than half of the bottom rows votes for it.
+        majority = floor_colour(image, cfg.floor_rows)
+        if majority is not None:
+            self._votes[majority] = self._votes.get(majority, 0) + 1
         if self._votes:  # the colour most frames agreed on (ties: the earliest)
-            colour = max(self._votes, key=self._votes.__getitem__)
+            rgb = max(self._votes, key=self._votes.__getitem__)
         else:  # no majority yet: the most common colour, if it covers enough
-            values, counts = np.unique(packed, return_counts=True)
+            bottom = image[self.height - cfg.floor_rows:].reshape(-1, 3).astype(np.int32)
+            values, counts = np.unique(bottom @ _PACK, return_counts=True)  # r<<16 | g<<8 | b
             mode = int(np.argmax(counts))
-            if counts[mode] < cfg.min_floor_fraction * n:
+            if counts[mode] < cfg.min_floor_fraction * len(bottom):
                 return self._blocked.copy()
             colour = int(values[mode])
+            rgb = ((colour >> 16) & 255, (colour >> 8) & 255, colour & 255)
         tol = cfg.colour_tolerance
-        rgb = ((colour >> 16) & 255, (colour >> 8) & 255, colour & 255)
         floor = cv2.inRange(image[self._top:], tuple(max(c - tol, 0) for c in rgb),
                             tuple(min(c + tol, 255) for c in rgb))
         obstacle = floor[::-1] == 0  # rows from the bottom up
