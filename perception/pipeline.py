@@ -159,7 +159,7 @@ class RobotPerception:
         if self._tracking:
             # KCF update in its two halves: the learning waits when a rival proposal may
             # restart the tracker (``_settle``), which would discard it.
-            tbox, confidence, moved = self.tracker.locate(image)
+            tbox, confidence, learn_due = self.tracker.locate(image)
             clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
                                image.shape[0])
             if clipped is not None:
@@ -173,8 +173,8 @@ class RobotPerception:
                     boxes = np.vstack([kept, boxes[best:best + 1]]) if rival else kept
                 boxes = np.vstack([boxes, clipped[None, :]])
                 tracked_index = len(boxes) - 1
-            self._learn_pending = moved and rival
-            if moved and not rival:
+            self._learn_pending = learn_due and rival
+            if learn_due and not rival:
                 self.tracker.learn(image)
             self.stage_seconds["kcf"] += perf_counter() - t1
         return boxes, tracked_index, float(confidence), rival

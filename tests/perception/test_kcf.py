@@ -169,19 +169,52 @@ def test_update_is_locate_then_learn_and_init_discards_a_pending_learn() -> None
     whole, halves = KCFTracker(), KCFTracker()
     for tracker in (whole, halves):
         tracker.init(frames[0], _box_at(40.0, 50.0, 20, 12))
+    found = 0  # frames found since the last learning (update_interval = 2)
     for t, frame in enumerate(frames[1:], start=1):
         box, confidence = whole.update(frame)
-        box2, confidence2, moved = halves.locate(frame)
-        assert (box2, confidence2, moved) == (box, confidence, confidence >= 0.25)
-        if moved:
+        box2, confidence2, learn_due = halves.locate(frame)
+        found += confidence >= 0.25
+        assert (box2, confidence2, learn_due) == (box, confidence, found == 2)
+        if learn_due:
             halves.learn(frame)
+            found = 0
         np.testing.assert_array_equal(halves._model_alphaf, whole._model_alphaf)
         if t == 6:  # re-anchoring: locate, then init instead of learn
             fresh = KCFTracker()
             fresh.init(frame, box)
             halves.init(frame, box)
             whole = fresh
+            found = 0
     assert halves.update(frames[-1]) == whole.update(frames[-1])
+
+
+def test_update_interval_learns_every_kth_found_frame_at_the_rate_of_k_frames() -> None:
+    # 1 - (1 - 0.05) ** 2 = 0.0975 by hand
+    assert KCFConfig().update_interval == 2
+    assert KCFConfig().interval_learning_rate == pytest.approx(0.0975, abs=1e-15)
+    assert KCFConfig(update_interval=1).interval_learning_rate == 0.05
+    rng = np.random.default_rng(8)
+    bg, obj = _background(rng), _car(20, 12)
+    frames = [_frame(bg, obj, 40.0 + 1.5 * t, 50.0 + 0.5 * t, rng) for t in range(14)]
+    # reference: the per-frame tracker at rate 0.0975 whose learning the caller does itself
+    # on every 2nd frame; and an interval-3 tracker learns on frames 3, 6, 9, 12
+    sparse, reference = KCFTracker(), KCFTracker(KCFConfig(
+        update_interval=1, learning_rate=KCFConfig().interval_learning_rate))
+    third = KCFTracker(KCFConfig(update_interval=3))
+    for tracker in (sparse, reference, third):
+        tracker.init(frames[0], _box_at(40.0, 50.0, 20, 12))
+    third_learned = []
+    for t, frame in enumerate(frames[1:], start=1):
+        box, confidence = sparse.update(frame)
+        box_ref, confidence_ref, found = reference.locate(frame)
+        assert found and (box, confidence) == (box_ref, confidence_ref)
+        if t % 2 == 0:
+            reference.learn(frame)
+        np.testing.assert_array_equal(sparse._model_alphaf, reference._model_alphaf)
+        before = third._model_alphaf.copy()
+        third.update(frame)
+        third_learned.append(not np.array_equal(before, third._model_alphaf))
+    assert [t for t, learned in enumerate(third_learned, start=1) if learned] == [3, 6, 9, 12]
 
 
 def test_tracks_a_large_object() -> None:
@@ -364,6 +397,9 @@ def test_bad_image_raises_value_error() -> None:
         ("scales", (1.0, 1.0)),
         ("scale_penalty", 0.0),
         ("update_threshold", 1.5),
+        ("update_interval", 0),
+        ("update_interval", 1.5),
+        ("update_interval", 11),
     ],
 )
 def test_config_validation_names_the_field(field: str, value: object) -> None:
