@@ -1,6 +1,7 @@
 """Policies for the three robots: a tiny protocol, a registry and the baseline policies.
 
-A policy sees observations only (never ``info`` or ground truth). Each call of
+A policy sees observations only (never ``info`` or ground truth), except ``oracle``: a
+reference that reads the true target position (see :class:`OraclePolicy`). Each call of
 :meth:`Policy.act` returns one float32 action ``(speed, turn)`` in ``[-1, 1]^2`` per live
 agent.
 
@@ -13,7 +14,8 @@ agent.
     >>> while env.agents:
     ...     obs, *_ = env.step(policy.act(obs))
 
-Names: ``random``, ``static``, ``scripted``, ``heuristic`` (see :data:`POLICIES`); new
+Names: ``random``, ``static``, ``scripted``, ``heuristic``, ``oracle`` (see
+:data:`POLICIES`); new
 ones are added with :func:`register_policy`. Learned policies (a ``.zip`` path, or the
 name ``pretrained``) go through :func:`load_learned_policy`, the hook for the SB3 loader.
 """
@@ -427,6 +429,31 @@ class HeuristicPolicy:
         )
 
 
+class OraclePolicy(HeuristicPolicy):
+    """The heuristic's controller driven by the **true** target position (ground truth).
+
+    Not an agent: a privileged reference for how much a motion policy could gain over the
+    heuristic by knowing, at every step, where the target is. Each robot follows the true
+    target (``env.world``'s pose, read at every step) as the heuristic follows the shared
+    estimate, so it never searches and never follows an estimate on a look-alike; the
+    perception and the fusion are the same as for any other policy, from the images. It
+    needs the env given to :meth:`reset`.
+    """
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        self._world = env.world  # ground truth: this reference only
+
+    def _target_in_own_frame(self, agent: str, o: np.ndarray) -> tuple[float, float] | None:
+        world = getattr(self, "_world", None)
+        if world is None:
+            raise RuntimeError("OraclePolicy.act called before reset(env)")
+        j = self._agents.index(agent)
+        tx, ty, _ = world.object_poses[0]
+        x, y, yaw = world.robot_poses[j]
+        return math.hypot(tx - x, ty - y), _wrap(math.atan2(ty - y, tx - x) - yaw)
+
+
 # ------------------------------------------------------------------------- registry
 PolicyFactory = Callable[..., Policy]
 
@@ -435,6 +462,7 @@ POLICIES: dict[str, PolicyFactory] = {
     "static": StaticPolicy,
     "scripted": ScriptedPolicy,
     "heuristic": HeuristicPolicy,
+    "oracle": OraclePolicy,
 }
 
 def register_policy(name: str, factory: PolicyFactory) -> None:
@@ -489,6 +517,7 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
 __all__ = [
     "POLICIES",
     "HeuristicPolicy",
+    "OraclePolicy",
     "Policy",
     "RandomPolicy",
     "ScriptedPolicy",

@@ -298,3 +298,36 @@ def test_heuristic_rejects_bad_parameters():
         HeuristicPolicy(standoff_m=-1.0)
     with pytest.raises(ValueError, match="memory_steps"):
         HeuristicPolicy(memory_steps=-2)
+
+
+# ------------------------------------------------------------------------------ oracle
+def test_oracle_follows_the_true_target_and_needs_the_env():
+    from agents.policies import OraclePolicy
+
+    with pytest.raises(RuntimeError, match="before reset"):
+        OraclePolicy().act({"robot_0": _obs()})
+    env = envs.parallel_env("hard", max_cycles=5)
+    obs, _ = env.reset(seed=3)
+    oracle = make_policy("oracle")
+    oracle.reset(env, seed=3)
+    world = env.world
+    tx, ty, _ = world.object_poses[0]
+    for j, agent in enumerate(env.possible_agents):
+        range_m, bearing = oracle._target_in_own_frame(agent, obs[agent])
+        x, y, yaw = world.robot_poses[j]
+        # back from the robot's frame to the world: the true target
+        assert x + range_m * math.cos(yaw + bearing) == pytest.approx(tx, abs=1e-9)
+        assert y + range_m * math.sin(yaw + bearing) == pytest.approx(ty, abs=1e-9)
+        assert -math.pi <= bearing <= math.pi
+    # with no shared estimate the heuristic searches; the oracle follows the true target
+    blind = {a: o.copy() for a, o in obs.items()}
+    for o in blind.values():
+        o[INDEX["has_estimate"]] = 0.0
+        o[INDEX["cand_visible"]] = 0.0
+    heuristic = make_policy("heuristic")
+    heuristic.reset(env, seed=3)
+    agent = env.possible_agents[0]
+    follow = oracle._follow(blind[agent], *oracle._target_in_own_frame(agent, blind[agent]))
+    np.testing.assert_array_equal(oracle.act(blind)[agent], follow)
+    assert not np.array_equal(heuristic.act(blind)[agent], follow)
+    env.close()
