@@ -114,10 +114,7 @@ class KCFConfig:
             box, in (0, 1].
         cell_size: feature cell size in template px, integer in [1, 8].
         template_size: longer side of the template in px, integer in [16, 256], at least
-            ``4 * cell_size``. The default 54 gives 27 cells (an FFT-friendly 3^3) on the
-            longer side: on three sets of 12-24 evaluator sequences it tracks within 0.01
-            AUC of 64 px (32 cells; mean 0.782 vs 0.787 KCF alone, 0.809 vs 0.813 as the
-            env tracks) for about a tenth less time per tracked frame.
+            ``4 * cell_size``.
         features: non-empty tuple of distinct channel groups from ``KCF_FEATURE_TYPES``.
         hog_bins: orientation bins of the ``"hog"`` channels, integer in [4, 18].
         scales: relative scales tried per update, each in [0.5, 2], distinct, including 1.0.
@@ -136,7 +133,7 @@ class KCFConfig:
     learning_rate: float = 0.05
     output_sigma_factor: float = 0.1
     cell_size: int = 2
-    template_size: int = 54
+    template_size: int = 64
     features: tuple[str, ...] = ("hog", "color")
     hog_bins: int = 9
     scales: tuple[float, ...] = (0.95, 1.0, 1.05)

@@ -422,9 +422,7 @@ def test_every_feature_type_tracks(features: tuple[str, ...]) -> None:
     rng = np.random.default_rng(11)
     bg, obj = _background(rng), _car(20, 12)
     cx, cy = 50.0, 40.0
-    # (a cell size other than the default where grey is in: 3 px; one grey channel on 4 px
-    # cells, 8 x 15 cells of the 54 px template, is too coarse for this 20 x 12 px car)
-    tracker = KCFTracker(KCFConfig(features=features, cell_size=3 if "gray" in features else 2))
+    tracker = KCFTracker(KCFConfig(features=features, cell_size=4 if "gray" in features else 2))
     tracker.init(_frame(bg, obj, cx, cy, rng), _box_at(cx, cy, 20, 12))
     for _ in range(15):
         cx += 1.0
