@@ -169,12 +169,12 @@ def test_update_is_locate_then_learn_and_init_discards_a_pending_learn() -> None
     whole, halves = KCFTracker(), KCFTracker()
     for tracker in (whole, halves):
         tracker.init(frames[0], _box_at(40.0, 50.0, 20, 12))
-    found = 0  # frames found since the last learning (update_interval = 2)
+    found = 0  # frames found since the last learning (default update_interval = 4)
     for t, frame in enumerate(frames[1:], start=1):
         box, confidence = whole.update(frame)
         box2, confidence2, learn_due = halves.locate(frame)
         found += confidence >= 0.25
-        assert (box2, confidence2, learn_due) == (box, confidence, found == 2)
+        assert (box2, confidence2, learn_due) == (box, confidence, found == 4)
         if learn_due:
             halves.learn(frame)
             found = 0
@@ -189,17 +189,19 @@ def test_update_is_locate_then_learn_and_init_discards_a_pending_learn() -> None
 
 
 def test_update_interval_learns_every_kth_found_frame_at_the_rate_of_k_frames() -> None:
-    # 1 - (1 - 0.05) ** 2 = 0.0975 by hand
-    assert KCFConfig().update_interval == 2
-    assert KCFConfig().interval_learning_rate == pytest.approx(0.0975, abs=1e-15)
+    # 1 - (1 - 0.05) ** 4 = 1 - 0.81450625 = 0.18549375 and 1 - 0.95 ** 2 = 0.0975 by hand
+    assert KCFConfig().update_interval == 4
+    assert KCFConfig().interval_learning_rate == pytest.approx(0.18549375, abs=1e-15)
+    two = KCFConfig(update_interval=2)
+    assert two.interval_learning_rate == pytest.approx(0.0975, abs=1e-15)
     assert KCFConfig(update_interval=1).interval_learning_rate == 0.05
     rng = np.random.default_rng(8)
     bg, obj = _background(rng), _car(20, 12)
     frames = [_frame(bg, obj, 40.0 + 1.5 * t, 50.0 + 0.5 * t, rng) for t in range(14)]
     # reference: the per-frame tracker at rate 0.0975 whose learning the caller does itself
     # on every 2nd frame; and an interval-3 tracker learns on frames 3, 6, 9, 12
-    sparse, reference = KCFTracker(), KCFTracker(KCFConfig(
-        update_interval=1, learning_rate=KCFConfig().interval_learning_rate))
+    sparse, reference = KCFTracker(two), KCFTracker(KCFConfig(
+        update_interval=1, learning_rate=two.interval_learning_rate))
     third = KCFTracker(KCFConfig(update_interval=3))
     for tracker in (sparse, reference, third):
         tracker.init(frames[0], _box_at(40.0, 50.0, 20, 12))
