@@ -15,9 +15,9 @@ agent.
     ...     obs, *_ = env.step(policy.act(obs))
 
 Names: ``random``, ``static``, ``scripted``, ``heuristic``, ``oracle`` (see
-:data:`POLICIES`); new
-ones are added with :func:`register_policy`. Learned policies (a ``.zip`` path, or the
-name ``pretrained``) go through :func:`load_learned_policy`, the hook for the SB3 loader.
+:data:`POLICIES`); new ones are added with :func:`register_policy`. Learned policies (a
+``.zip`` path, or the name ``pretrained``) go through :func:`load_learned_policy`, the hook
+for the SB3 loader.
 """
 
 from __future__ import annotations
