@@ -440,17 +440,20 @@ class OraclePolicy(HeuristicPolicy):
     needs the env given to :meth:`reset`.
     """
 
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self._world: Any = None  # the env's world, from reset: ground truth, this reference only
+
     def reset(self, env: Any, seed: int | None = None) -> None:
         super().reset(env, seed)
-        self._world = env.world  # ground truth: this reference only
+        self._world = env.world
 
     def _target_in_own_frame(self, agent: str, o: np.ndarray) -> tuple[float, float] | None:
-        world = getattr(self, "_world", None)
-        if world is None:
+        if self._world is None:
             raise RuntimeError("OraclePolicy.act called before reset(env)")
         j = self._agents.index(agent)
-        tx, ty, _ = world.object_poses[0]
-        x, y, yaw = world.robot_poses[j]
+        tx, ty, _ = self._world.object_poses[0]
+        x, y, yaw = self._world.robot_poses[j]
         return math.hypot(tx - x, ty - y), _wrap(math.atan2(ty - y, tx - x) - yaw)
 
 

@@ -380,6 +380,15 @@ def hog_features(image: NDArray[np.uint8], boxes: ArrayLike) -> NDArray[np.float
     return _hog_of_crops([(image, bounds)])
 
 
+def _hsv_of(image: NDArray[np.uint8], hsv: NDArray[np.uint8] | None) -> NDArray[np.uint8]:
+    """``hsv`` checked against the (checked) RGB ``image``, or ``image`` converted to HSV."""
+    if hsv is None:
+        return cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
+    if _check_image(hsv, "hsv").shape != image.shape:
+        raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
+    return hsv
+
+
 def hs_histograms(
     image: NDArray[np.uint8], boxes: ArrayLike, hsv: NDArray[np.uint8] | None = None
 ) -> NDArray[np.float32]:
@@ -401,11 +410,7 @@ def hs_histograms(
     """
     image = _check_image(image)
     bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
-    if hsv is None:
-        hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-    elif _check_image(hsv, "hsv").shape != image.shape:
-        raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
-    return _hs_from_bounds(hsv, bounds, image)
+    return _hs_from_bounds(_hsv_of(image, hsv), bounds, image)
 
 
 def extract_features(
@@ -450,11 +455,7 @@ def extract_features_many(
     for k, (image, image_boxes, hsv) in enumerate(zip(images, boxes, hsvs, strict=True)):
         image = _check_image(image, "image" if len(images) == 1 else f"images[{k}]")
         bounds = _crop_bounds(image_boxes, image.shape[1], image.shape[0])
-        if hsv is None:
-            hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-        elif _check_image(hsv, "hsv").shape != image.shape:
-            raise ValueError(f"hsv must have the image's shape {image.shape}, got {hsv.shape}")
         crops.append((image, bounds))
-        hs_rows.append(_hs_from_bounds(hsv, bounds, image))
+        hs_rows.append(_hs_from_bounds(_hsv_of(image, hsv), bounds, image))
     hs = np.concatenate(hs_rows) if hs_rows else np.zeros((0, HS_DIM), np.float32)
     return _hog_of_crops(crops), hs
