@@ -169,6 +169,7 @@ class EvaluationRun:
     plots_dir: Path | None = None
     video_path: Path | None = None
     progress: bool = True
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
     result: dict[str, Any] | None = field(default=None, init=False)
 
     @classmethod
@@ -191,7 +192,15 @@ class EvaluationRun:
         config = check_arguments(
             policy_name, scenario, episodes, seed, fusion, max_cycles, env_overrides
         )
-        policy = make_policy(policy_name, **dict(policy_kwargs or {}))
+        kwargs = dict(policy_kwargs or {})
+        try:
+            policy = make_policy(policy_name, **kwargs)
+        except TypeError as exc:  # an option the policy's constructor does not take
+            if not kwargs:
+                raise
+            raise ValueError(
+                f"policy options {sorted(kwargs)} do not fit {policy_name!r}: {exc}"
+            ) from None
         render_mode = "rgb_array" if video_path is not None else None
         env = envs.parallel_env(config=config, render_mode=render_mode)
         return cls(
@@ -207,6 +216,7 @@ class EvaluationRun:
             None if plots_dir is None else Path(plots_dir),
             None if video_path is None else Path(video_path),
             progress,
+            kwargs,
         )
 
     def execute(self) -> dict[str, Any]:
@@ -257,6 +267,7 @@ class EvaluationRun:
             env.close()
         result = {
             "policy": self.policy_name,
+            **({"policy_options": dict(self.policy_kwargs)} if self.policy_kwargs else {}),
             "scenario": self.scenario,
             "fusion": self.fusion,
             "episodes": self.episodes,
@@ -472,8 +483,43 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="perception models directory (default: the shipped models)",
     )
+    parser.add_argument(
+        "--policy-option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="keyword argument of the policy's constructor, e.g. standoff_m=0.7 for the "
+        "heuristic (VALUE is read as JSON: a number, true/false, null or a quoted string; "
+        "anything else is taken as a string); repeatable",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
+
+
+def parse_policy_options(options: Sequence[str]) -> dict[str, Any]:
+    """``["standoff_m=0.7", ...]`` -> ``{"standoff_m": 0.7, ...}``; each VALUE is parsed as
+    JSON when it is valid JSON, else kept as a string.
+
+    Raises:
+        ValueError: an option without ``=``, with an empty or non-identifier name, or a
+            name given twice (the message names the option).
+    """
+    out: dict[str, Any] = {}
+    for option in options:
+        name, sep, text = option.partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier():
+            raise ValueError(
+                f"--policy-option must be NAME=VALUE with NAME a Python identifier, "
+                f"got {option!r}"
+            )
+        if name in out:
+            raise ValueError(f"--policy-option {name!r} is given twice")
+        try:
+            out[name] = json.loads(text)
+        except json.JSONDecodeError:
+            out[name] = text
+    return out
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
@@ -494,6 +540,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         parser.error(f"--model-dir {args.model_dir!r} is not a directory")
     overrides = {} if args.model_dir is None else {"model_dir": args.model_dir}
     try:
+        policy_kwargs = parse_policy_options(args.policy_option)
+    except ValueError as exc:
+        parser.error(str(exc))
+    try:
         run = EvaluationRun.prepare(
             args.policy,
             args.scenario,
@@ -505,12 +555,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             plots_dir=args.plots,
             video_path=args.video,
             progress=not args.no_progress,
+            policy_kwargs=policy_kwargs,
             env_overrides=overrides,
         )
     except (ValueError, FileNotFoundError) as exc:
         # FileNotFoundError: a perception model file is missing (named in the message).
         message = str(exc)
-        if message.startswith(("unknown policy", "policy ")):
+        if message.startswith("policy options"):
+            message = f"--policy-option: {message}"
+        elif message.startswith(("unknown policy", "policy ")):
             message = f"--policy: {message}"
         parser.error(message)
     result = run.execute()
