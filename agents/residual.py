@@ -41,14 +41,20 @@ heuristic."""
 DEFAULT_RESIDUAL_SCALE = 0.5
 """Largest change (in normalised command units) the residual can make to the prior."""
 
+DEFAULT_PRIOR_STANDOFF_M = 1.2
+"""The heuristic prior's stand-off distance (``HeuristicPolicy``'s default)."""
+
 PRIOR_FIELDS = ("prior_speed", "prior_turn")
 """Names of the two values appended to the observation under a prior."""
 
 
-def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared") -> None:
-    """Raise ``ValueError`` naming the bad value of ``prior`` or ``residual_scale``, or a
-    prior used with a ``mode`` other than ``"shared"`` (a residual acts on one robot's
-    command)."""
+def check_prior(
+    prior: Any, residual_scale: Any, mode: Any = "shared",
+    standoff_m: Any = DEFAULT_PRIOR_STANDOFF_M,
+) -> None:
+    """Raise ``ValueError`` naming the bad value of ``prior``, ``residual_scale`` or the
+    prior's ``standoff_m``, or a prior used with a ``mode`` other than ``"shared"`` (a
+    residual acts on one robot's command)."""
     if prior not in PRIORS:
         raise ValueError(f"prior must be one of {list(PRIORS)}, got {prior!r}")
     if prior != "none" and mode != "shared":
@@ -56,6 +62,9 @@ def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared") -> None:
     ok = isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
     if not ok or not (math.isfinite(residual_scale) and 0.0 < residual_scale <= 2.0):
         raise ValueError(f"residual_scale must be a number in (0, 2], got {residual_scale!r}")
+    ok = isinstance(standoff_m, (int, float)) and not isinstance(standoff_m, bool)
+    if not ok or not (math.isfinite(standoff_m) and 0.0 < standoff_m <= 5.0):
+        raise ValueError(f"prior_standoff_m must be a number in (0, 5] metres, got {standoff_m!r}")
 
 
 def policy_obs_size(prior: str) -> int:
@@ -77,10 +86,15 @@ class HeuristicPrior:
     observations (exactly once per step, as the heuristic keeps memory between steps).
     """
 
-    def __init__(self, residual_scale: float = DEFAULT_RESIDUAL_SCALE) -> None:
-        check_prior("heuristic", residual_scale)
+    def __init__(
+        self,
+        residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+        standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+    ) -> None:
+        check_prior("heuristic", residual_scale, standoff_m=standoff_m)
         self.residual_scale = float(residual_scale)
-        self.heuristic = HeuristicPolicy()
+        self.standoff_m = float(standoff_m)
+        self.heuristic = HeuristicPolicy(standoff_m=self.standoff_m)
         self._prior: dict[str, np.ndarray] = {}
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -110,11 +124,17 @@ class PriorParallelEnv:
     Args:
         env: A ``envs.MultiRobotTrackingEnv``.
         residual_scale: See :data:`DEFAULT_RESIDUAL_SCALE`.
+        standoff_m: The heuristic prior's stand-off distance (metres).
     """
 
-    def __init__(self, env: Any, residual_scale: float = DEFAULT_RESIDUAL_SCALE) -> None:
+    def __init__(
+        self,
+        env: Any,
+        residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+        standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+    ) -> None:
         self.env = env
-        self.prior = HeuristicPrior(residual_scale)
+        self.prior = HeuristicPrior(residual_scale, standoff_m)
         size = policy_obs_size("heuristic")
         base = env.observation_space(env.possible_agents[0])
         low = np.concatenate([base.low, -np.ones(len(PRIOR_FIELDS), np.float32)])
@@ -156,6 +176,7 @@ class PriorParallelEnv:
 
 
 __all__ = [
+    "DEFAULT_PRIOR_STANDOFF_M",
     "DEFAULT_RESIDUAL_SCALE",
     "HeuristicPrior",
     "PRIORS",

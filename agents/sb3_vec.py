@@ -52,7 +52,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 import envs
-from agents.residual import DEFAULT_RESIDUAL_SCALE
+from agents.residual import DEFAULT_PRIOR_STANDOFF_M, DEFAULT_RESIDUAL_SCALE
 from agents.vec_worker import _COMMANDS, EnvFactory, _GroupRunner, _worker
 
 # How long close() waits for a worker to exit before terminating it.
@@ -165,6 +165,7 @@ class MultiRobotVecEnv(VecEnv):
         prior: ``"none"`` or ``"heuristic"`` (each copy wrapped in
             ``agents.residual.PriorParallelEnv``: residual actions on the heuristic).
         residual_scale: The residual's scale under a prior.
+        prior_standoff_m: The heuristic prior's stand-off distance (metres).
         **overrides: ``envs.EnvConfig`` fields, e.g. ``max_cycles=100``.
 
     Raises:
@@ -184,6 +185,7 @@ class MultiRobotVecEnv(VecEnv):
         render_mode: str | None = None,
         prior: str = "none",
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+        prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
         **overrides: Any,
     ) -> None:
         if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
@@ -194,7 +196,7 @@ class MultiRobotVecEnv(VecEnv):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
         self.factory = EnvFactory.create(
             scenario, render_mode=render_mode, prior=prior, residual_scale=residual_scale,
-            **overrides
+            prior_standoff_m=prior_standoff_m, **overrides
         )
         self.n_copies = n_envs
         self.subprocess = n_envs > 1 if subprocess is None else bool(subprocess)

@@ -5,7 +5,9 @@ Usage::
     python -m agents.train --timesteps 200000 --scenario hard --seed 0 --out runs/train \\
         [--mode shared|central] [--n-envs 2] [--reward-mode confidence|visibility|contribution] \\
         [--eval-every 10000] [--eval-episodes 3] [--checkpoint-every 50000] \\
-        [--tensorboard] [--resume PATH.zip] [--max-cycles N] [--no-progress]
+        [--tensorboard] [--resume PATH.zip] [--max-cycles N] [--no-progress] \\
+        [--prior none|heuristic] [--residual-scale 0.5] [--prior-standoff 1.2] \\
+        [--init random|heuristic] [--bc-episodes 12] [--learning-rate LR] [--n-workers W]
 
 Modes:
 
@@ -87,7 +89,7 @@ import numpy as np
 import envs
 from agents import learned
 from agents.central import CentralTrackingEnv
-from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior
+from agents.residual import DEFAULT_PRIOR_STANDOFF_M, DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior
 from envs.config import REWARD_MODES
 
 MODES = learned.MODES
@@ -121,6 +123,10 @@ DEFAULTS: dict[str, Any] = {
     "eval_episodes": 3,
     "checkpoint_every": 50_000,
 }
+TRAINING_OPTIONS = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale",
+                    "n_workers", "prior_standoff_m")
+"""Arguments of :func:`train` that :func:`check_training_options` validates (the rest go
+to :func:`check_arguments`)."""
 
 
 # ------------------------------------------------------------------------- sizes
@@ -291,6 +297,7 @@ def make_training_env(
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     n_workers: int | None = None,
+    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
 ) -> Any:
     """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics);
     ``prior`` (shared mode only) makes actions residuals on the heuristic; ``n_workers``
@@ -302,10 +309,11 @@ def make_training_env(
     if mode == "shared":
         venv = MultiRobotVecEnv(
             scenario, n_envs=n_envs, seed=seed, subprocess=subprocess, prior=prior,
-            residual_scale=residual_scale, n_workers=n_workers, **overrides
+            residual_scale=residual_scale, prior_standoff_m=prior_standoff_m,
+            n_workers=n_workers, **overrides
         )
     else:
-        check_prior(prior, residual_scale, mode)
+        check_prior(prior, residual_scale, mode, prior_standoff_m)
         if n_workers is not None:
             raise ValueError(f"n_workers needs mode 'shared', got {mode!r}")
         factories = [partial(CentralTrackingEnv, scenario, **overrides) for _ in range(n_envs)]
@@ -422,6 +430,7 @@ def check_training_options(
     prior: str,
     residual_scale: float,
     n_workers: int | None,
+    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
 ) -> None:
     """Validate the options of :func:`train` that :func:`check_arguments` does not cover
     (warm start, learning rate, prior, workers); the CLI and :func:`train` both call it.
@@ -441,7 +450,9 @@ def check_training_options(
     if prior != "none" and (mode != "shared" or init != "random"):
         raise ValueError(f"--prior {prior} needs --mode shared and --init random, got "
                          f"--mode {mode} --init {init}")
-    check_prior(prior, residual_scale, mode)
+    check_prior(prior, residual_scale, mode, prior_standoff_m)
+    if prior == "none" and prior_standoff_m != DEFAULT_PRIOR_STANDOFF_M:
+        raise ValueError(f"--prior-standoff needs --prior heuristic, got --prior {prior}")
     if n_workers is not None and not (
         mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
     ):
@@ -513,6 +524,7 @@ def train(
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     n_workers: int | None = None,
+    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
 ) -> TrainResult:
     """Train PPO as the module docstring describes; the arguments mirror the CLI flags.
 
@@ -532,6 +544,7 @@ def train(
             deviation is then :data:`PRIOR_LOG_STD_INIT`, so that early exploration stays
             near the heuristic.
         residual_scale: Largest change the residual makes to the heuristic's command.
+        prior_standoff_m: The heuristic prior's stand-off distance (metres).
         n_workers: Worker processes for the ``n_envs`` copies (shared mode; default one per
             copy); e.g. ``n_envs=4, n_workers=2`` on 2 cores.
 
@@ -559,12 +572,12 @@ def train(
         "prior": prior,
         "residual_scale": residual_scale,
         "n_workers": n_workers,
+        "prior_standoff_m": prior_standoff_m,
     }
-    extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale", "n_workers")
-    checked = {k: v for k, v in args.items() if k not in extra}
+    checked = {k: v for k, v in args.items() if k not in TRAINING_OPTIONS}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
     check_training_options(mode, n_envs, resume, init, bc_episodes, learning_rate, prior,
-                           residual_scale, n_workers)
+                           residual_scale, n_workers, prior_standoff_m)
     hyper = dict(PPO_HYPERPARAMETERS)
     if prior != "none":
         hyper["policy_kwargs"] = {**hyper.get("policy_kwargs", {}),
@@ -585,10 +598,11 @@ def train(
     checkpoint_dir = out / "checkpoints"
     checkpoint_dir.mkdir(parents=True, exist_ok=True)
     num_envs = n_envs * streams_per_copy(mode)
-    meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale)
+    meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale, prior_standoff_m)
 
     venv = make_training_env(mode, scenario, n_envs, seed, overrides, subprocess,
-                             prior=prior, residual_scale=residual_scale, n_workers=n_workers)
+                             prior=prior, residual_scale=residual_scale, n_workers=n_workers,
+                             prior_standoff_m=prior_standoff_m)
     try:
         if resume is not None:
             model = learned.load_ppo(resume, env=venv)
@@ -798,6 +812,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="largest change the residual makes to the heuristic's command, in (0, 2] "
         "(default: %(default)s)",
     )
+    parser.add_argument(
+        "--prior-standoff", dest="prior_standoff_m", type=float,
+        default=DEFAULT_PRIOR_STANDOFF_M, metavar="METRES",
+        help="the heuristic prior's stand-off distance to the target estimate, in (0, 5] "
+        "(with --prior heuristic) (default: %(default)s)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -808,10 +828,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
-        extra = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale", "n_workers")
-        check_arguments(**{k: v for k, v in kwargs.items() if k not in extra})
+        check_arguments(**{k: v for k, v in kwargs.items() if k not in TRAINING_OPTIONS})
         check_training_options(ns.mode, ns.n_envs, ns.resume, ns.init, ns.bc_episodes,
-                               ns.learning_rate, ns.prior, ns.residual_scale, ns.n_workers)
+                               ns.learning_rate, ns.prior, ns.residual_scale, ns.n_workers,
+                               ns.prior_standoff_m)
         Path(ns.out).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:
         parser.error(str(exc))

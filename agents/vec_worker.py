@@ -16,7 +16,12 @@ import numpy as np
 
 import envs
 from agents.central import robot_info_summary
-from agents.residual import DEFAULT_RESIDUAL_SCALE, PriorParallelEnv, check_prior
+from agents.residual import (
+    DEFAULT_PRIOR_STANDOFF_M,
+    DEFAULT_RESIDUAL_SCALE,
+    PriorParallelEnv,
+    check_prior,
+)
 
 
 @dataclass(frozen=True)
@@ -30,6 +35,7 @@ class EnvFactory:
         prior: ``"none"``, or ``"heuristic"`` to wrap the env in
             ``agents.residual.PriorParallelEnv`` (actions are residuals on the heuristic).
         residual_scale: The residual's scale under a prior.
+        prior_standoff_m: The heuristic prior's stand-off distance.
     """
 
     scenario: str = "hard"
@@ -37,6 +43,7 @@ class EnvFactory:
     render_mode: str | None = None
     prior: str = "none"
     residual_scale: float = DEFAULT_RESIDUAL_SCALE
+    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M
 
     @classmethod
     def create(
@@ -45,21 +52,22 @@ class EnvFactory:
         render_mode: str | None = None,
         prior: str = "none",
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
+        prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
         **overrides: Any,
     ) -> EnvFactory:
         """A factory from keyword overrides, validated now (a bad value raises here, not in
         a worker)."""
         envs.make_config(scenario, **overrides)
-        check_prior(prior, residual_scale)
+        check_prior(prior, residual_scale, standoff_m=prior_standoff_m)
         return cls(scenario, tuple(sorted(overrides.items())), render_mode, prior,
-                   float(residual_scale))
+                   float(residual_scale), float(prior_standoff_m))
 
     def __call__(self) -> Any:
         env = envs.parallel_env(
             self.scenario, render_mode=self.render_mode, **dict(self.overrides)
         )
         if self.prior == "heuristic":
-            return PriorParallelEnv(env, self.residual_scale)
+            return PriorParallelEnv(env, self.residual_scale, self.prior_standoff_m)
         return env
 
 

@@ -9,6 +9,7 @@ import envs
 from agents import learned, train
 from agents.policies import HeuristicPolicy
 from agents.residual import (
+    DEFAULT_PRIOR_STANDOFF_M,
     HeuristicPrior,
     PriorParallelEnv,
     check_prior,
@@ -35,6 +36,41 @@ def test_combine_matches_hand_computed_commands():
 def test_bad_prior_or_scale_is_named(prior, scale, message):
     with pytest.raises(ValueError, match=message):
         check_prior(prior, scale)
+
+
+@pytest.mark.parametrize("standoff", [0.0, -1.0, 5.5, float("inf"), True, "0.7"])
+def test_bad_prior_standoff_is_named(standoff):
+    with pytest.raises(ValueError, match=r"prior_standoff_m must be a number in \(0, 5\]"):
+        check_prior("heuristic", 1.0, standoff_m=standoff)
+    with pytest.raises(ValueError, match="prior_standoff_m"):
+        HeuristicPrior(1.0, standoff)
+
+
+def test_default_prior_standoff_is_the_heuristics_default():
+    assert DEFAULT_PRIOR_STANDOFF_M == HeuristicPolicy().standoff_m
+
+
+def test_prior_with_a_standoff_is_that_heuristic():
+    """The prior's actions are those of ``HeuristicPolicy(standoff_m=0.7)`` on the same
+    observations, and differ from the default heuristic's once a target is followed."""
+    env = envs.parallel_env("clear", max_cycles=40)
+    prior = HeuristicPrior(1.0, standoff_m=0.7)
+    near, default = HeuristicPolicy(standoff_m=0.7), HeuristicPolicy()
+    differs = 0
+    try:
+        obs, _ = env.reset(seed=2)
+        for policy in (prior, near, default):
+            policy.reset(env, seed=2)
+        while env.agents:
+            inputs = prior.observe(obs)
+            want, other = near.act(obs), default.act(obs)
+            for a in env.agents:
+                np.testing.assert_array_equal(inputs[a][obs_table.SIZE :], want[a])
+                differs += int(not np.array_equal(want[a], other[a]))
+            obs, *_ = env.step(prior.commands({a: np.zeros(2) for a in env.agents}))
+    finally:
+        env.close()
+    assert differs > 0
 
 
 def test_zero_residual_is_the_heuristic_exactly():
@@ -96,15 +132,16 @@ def test_vec_env_with_prior_has_the_wider_observation():
 def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
     run = train.train(96, scenario="clear", seed=0, out=tmp_path, n_envs=1, max_cycles=8,
                       eval_every=0, eval_episodes=1, checkpoint_every=0, progress_bar=False,
-                      n_steps=32, prior="heuristic", residual_scale=0.5)
+                      n_steps=32, prior="heuristic", residual_scale=0.5, prior_standoff_m=0.7)
     meta = json.loads((tmp_path / learned.META_NAME).read_text())
     assert meta["prior"] == "heuristic" and meta["residual_scale"] == 0.5
+    assert meta["prior_standoff_m"] == 0.7
     policy = learned.load_learned_policy(run.model_path)
-    assert policy.prior is not None
+    assert policy.prior is not None and policy.prior.heuristic.standoff_m == 0.7
     assert policy.model.observation_space.shape == (obs_table.SIZE + 2,)
     # The policy's commands are the heuristic's plus the scaled network output.
     env = envs.parallel_env("clear", max_cycles=8)
-    reference = HeuristicPrior(0.5)
+    reference = HeuristicPrior(0.5, standoff_m=0.7)
     try:
         obs, _ = env.reset(seed=1)
         policy.reset(env, seed=1)
@@ -130,12 +167,29 @@ def test_prior_needs_shared_mode(tmp_path):
         learned.policy_meta("central", "clear", {}, prior="heuristic")
 
 
+def test_prior_standoff_needs_the_heuristic_prior(tmp_path, capsys):
+    with pytest.raises(ValueError, match="--prior-standoff needs --prior heuristic"):
+        train.train(96, scenario="clear", out=tmp_path, n_envs=1, progress_bar=False,
+                    prior_standoff_m=0.7)
+    with pytest.raises(SystemExit) as exc:
+        train.main(["--timesteps", "96", "--out", str(tmp_path / "cli"), "--prior",
+                    "heuristic", "--prior-standoff", "0"])
+    assert exc.value.code == 2
+    assert "prior_standoff_m must be a number in (0, 5] metres, got 0.0" in capsys.readouterr().err
+    assert not (tmp_path / "cli").exists()
+
+
 def test_metadata_without_a_prior_reads_as_none(tmp_path):
     meta = learned.policy_meta("shared", "clear", {})
     del meta["prior"], meta["residual_scale"]  # as written before priors existed
     learned.write_policy_meta(tmp_path, meta)
     read = learned.read_policy_meta(tmp_path / "model.zip")
     assert read["prior"] == "none"
+    del meta["prior_standoff_m"]  # as written before the prior's stand-off was an option
+    meta["prior"] = "heuristic"
+    learned.write_policy_meta(tmp_path, meta)
+    read = learned.read_policy_meta(tmp_path / "model.zip")
+    assert read["prior_standoff_m"] == DEFAULT_PRIOR_STANDOFF_M
     meta["prior"] = "oracle"
     learned.write_policy_meta(tmp_path, meta)
     with pytest.raises(ValueError, match="prior must be one of"):
