@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml
 
 test: $(STAMP)
 	$(BIN)/ruff check envs perception fusion agents benchmarks tests
+	$(BIN)/ruff format --check envs perception fusion agents benchmarks tests
 	$(BIN)/python -m pytest
 
 demo: $(STAMP)

@@ -510,8 +510,7 @@ def parse_policy_options(options: Sequence[str]) -> dict[str, Any]:
         name = name.strip()
         if not sep or not name.isidentifier():
             raise ValueError(
-                f"--policy-option must be NAME=VALUE with NAME a Python identifier, "
-                f"got {option!r}"
+                f"--policy-option must be NAME=VALUE with NAME a Python identifier, got {option!r}"
             )
         if name in out:
             raise ValueError(f"--policy-option {name!r} is given twice")

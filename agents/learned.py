@@ -140,8 +140,9 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
     meta.setdefault("residual_scale", DEFAULT_RESIDUAL_SCALE)
     meta.setdefault("prior_standoff_m", DEFAULT_PRIOR_STANDOFF_M)  # before it was an option
     try:
-        check_prior(meta["prior"], meta["residual_scale"], meta.get("mode"),
-                    meta["prior_standoff_m"])
+        check_prior(
+            meta["prior"], meta["residual_scale"], meta.get("mode"), meta["prior_standoff_m"]
+        )
     except ValueError as exc:
         problems.append(str(exc))
     if problems:
@@ -234,9 +235,7 @@ class LearnedPolicy:
         scale = self.meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
         standoff = self.meta.get("prior_standoff_m", DEFAULT_PRIOR_STANDOFF_M)
         check_prior(self.prior_name, scale, mode, standoff)
-        self.prior = (
-            HeuristicPrior(scale, standoff) if self.prior_name == "heuristic" else None
-        )
+        self.prior = HeuristicPrior(scale, standoff) if self.prior_name == "heuristic" else None
         n = len(self.agents)
         size = policy_obs_size(self.prior_name)
         want_obs = (size,) if mode == "shared" else (n * size,)

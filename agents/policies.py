@@ -235,8 +235,7 @@ class HeuristicPolicy:
         self.tan_half_h = math.tan(half_h)
         # bearing (left positive) of the centre of each free-space sector, pinhole model
         k = np.arange(FREE_SECTORS)
-        self.sector_bearings = np.arctan((1.0 - 2.0 * (k + 0.5) / FREE_SECTORS)
-                                         * self.tan_half_h)
+        self.sector_bearings = np.arctan((1.0 - 2.0 * (k + 0.5) / FREE_SECTORS) * self.tan_half_h)
         self._middle = [FREE_SECTORS // 2 - 1, FREE_SECTORS // 2]
         self._agents = list(agents)
         self._t = 0
@@ -393,10 +392,14 @@ class HeuristicPolicy:
         free = o[FREE_COLUMNS] * FREE_MAX_RANGE_M
         blocked = free < self.OBSTACLE_CLEARANCE_M
         off_bearing = (self.sector_bearings - bearing + math.pi) % (2.0 * math.pi) - math.pi
-        is_target = ((np.abs(off_bearing) < self.TARGET_BEARING_RAD)
-                     & (free > range_m - self.TARGET_DEPTH_M))
-        for r, theta in zip(free[blocked & ~is_target].tolist(),
-                            self.sector_bearings[blocked & ~is_target].tolist(), strict=True):
+        is_target = (np.abs(off_bearing) < self.TARGET_BEARING_RAD) & (
+            free > range_m - self.TARGET_DEPTH_M
+        )
+        for r, theta in zip(
+            free[blocked & ~is_target].tolist(),
+            self.sector_bearings[blocked & ~is_target].tolist(),
+            strict=True,
+        ):
             strength = self.OBSTACLE_REPULSION_MPS * (1.0 - r / self.OBSTACLE_CLEARANCE_M)
             vx -= strength * math.cos(theta)
             vy -= strength * math.sin(theta)
@@ -467,6 +470,7 @@ POLICIES: dict[str, PolicyFactory] = {
     "heuristic": HeuristicPolicy,
     "oracle": OraclePolicy,
 }
+
 
 def register_policy(name: str, factory: PolicyFactory) -> None:
     """Make ``make_policy(name, **kwargs)`` return ``factory(**kwargs)``."""

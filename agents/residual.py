@@ -49,7 +49,9 @@ PRIOR_FIELDS = ("prior_speed", "prior_turn")
 
 
 def check_prior(
-    prior: Any, residual_scale: Any, mode: Any = "shared",
+    prior: Any,
+    residual_scale: Any,
+    mode: Any = "shared",
     standoff_m: Any = DEFAULT_PRIOR_STANDOFF_M,
 ) -> None:
     """Raise ``ValueError`` naming the bad value of ``prior``, ``residual_scale`` or the
@@ -75,8 +77,9 @@ def policy_obs_size(prior: str) -> int:
 def combine(prior: np.ndarray, residual: np.ndarray, scale: float) -> np.ndarray:
     """The command ``clip(prior + scale * clip(residual, -1, 1), -1, 1)`` as float32."""
     residual = np.clip(np.asarray(residual, dtype=np.float32), -1.0, 1.0)
-    return np.clip(np.asarray(prior, dtype=np.float32) + np.float32(scale) * residual,
-                   -1.0, 1.0).astype(np.float32)
+    return np.clip(
+        np.asarray(prior, dtype=np.float32) + np.float32(scale) * residual, -1.0, 1.0
+    ).astype(np.float32)
 
 
 class HeuristicPrior:

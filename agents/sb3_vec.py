@@ -195,23 +195,32 @@ class MultiRobotVecEnv(VecEnv):
         ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
         self.factory = EnvFactory.create(
-            scenario, render_mode=render_mode, prior=prior, residual_scale=residual_scale,
-            prior_standoff_m=prior_standoff_m, **overrides
+            scenario,
+            render_mode=render_mode,
+            prior=prior,
+            residual_scale=residual_scale,
+            prior_standoff_m=prior_standoff_m,
+            **overrides,
         )
         self.n_copies = n_envs
         self.subprocess = n_envs > 1 if subprocess is None else bool(subprocess)
         if n_workers is None:
             n_workers = n_envs if self.subprocess else 1
-        if not (isinstance(n_workers, int) and not isinstance(n_workers, bool)
-                and 1 <= n_workers <= n_envs):
-            raise ValueError(f"n_workers must be an integer in [1, n_envs = {n_envs}], "
-                             f"got {n_workers!r}")
+        if not (
+            isinstance(n_workers, int)
+            and not isinstance(n_workers, bool)
+            and 1 <= n_workers <= n_envs
+        ):
+            raise ValueError(
+                f"n_workers must be an integer in [1, n_envs = {n_envs}], got {n_workers!r}"
+            )
         if not self.subprocess and n_workers != 1:
             raise ValueError(f"n_workers must be 1 without subprocesses, got {n_workers!r}")
         self.n_workers = n_workers
         # worker g runs copies [starts[g], starts[g] + counts[g]) (contiguous blocks)
-        counts = [n_envs // n_workers + (1 if g < n_envs % n_workers else 0)
-                  for g in range(n_workers)]
+        counts = [
+            n_envs // n_workers + (1 if g < n_envs % n_workers else 0) for g in range(n_workers)
+        ]
         self._slots = [(g, s) for g, c in enumerate(counts) for s in range(c)]
         self.agents = list(envs.AGENTS)
         self.num_robots = len(self.agents)

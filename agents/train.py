@@ -123,8 +123,15 @@ DEFAULTS: dict[str, Any] = {
     "eval_episodes": 3,
     "checkpoint_every": 50_000,
 }
-TRAINING_OPTIONS = ("init", "bc_episodes", "learning_rate", "prior", "residual_scale",
-                    "n_workers", "prior_standoff_m")
+TRAINING_OPTIONS = (
+    "init",
+    "bc_episodes",
+    "learning_rate",
+    "prior",
+    "residual_scale",
+    "n_workers",
+    "prior_standoff_m",
+)
 """Arguments of :func:`train` that :func:`check_training_options` validates (the rest go
 to :func:`check_arguments`)."""
 
@@ -308,9 +315,15 @@ def make_training_env(
 
     if mode == "shared":
         venv = MultiRobotVecEnv(
-            scenario, n_envs=n_envs, seed=seed, subprocess=subprocess, prior=prior,
-            residual_scale=residual_scale, prior_standoff_m=prior_standoff_m,
-            n_workers=n_workers, **overrides
+            scenario,
+            n_envs=n_envs,
+            seed=seed,
+            subprocess=subprocess,
+            prior=prior,
+            residual_scale=residual_scale,
+            prior_standoff_m=prior_standoff_m,
+            n_workers=n_workers,
+            **overrides,
         )
     else:
         check_prior(prior, residual_scale, mode, prior_standoff_m)
@@ -444,12 +457,15 @@ def check_training_options(
         raise ValueError("--init heuristic needs --mode shared and no --resume")
     if not (_is_int(bc_episodes) and bc_episodes >= 1):
         raise ValueError(f"--bc-episodes must be an integer >= 1, got {bc_episodes!r}")
-    if learning_rate is not None and not (isinstance(learning_rate, float) and
-                                          0 < learning_rate < 1):
+    if learning_rate is not None and not (
+        isinstance(learning_rate, float) and 0 < learning_rate < 1
+    ):
         raise ValueError(f"--learning-rate must be a number in (0, 1), got {learning_rate!r}")
     if prior != "none" and (mode != "shared" or init != "random"):
-        raise ValueError(f"--prior {prior} needs --mode shared and --init random, got "
-                         f"--mode {mode} --init {init}")
+        raise ValueError(
+            f"--prior {prior} needs --mode shared and --init random, got "
+            f"--mode {mode} --init {init}"
+        )
     check_prior(prior, residual_scale, mode, prior_standoff_m)
     if prior == "none" and prior_standoff_m != DEFAULT_PRIOR_STANDOFF_M:
         raise ValueError(f"--prior-standoff needs --prior heuristic, got --prior {prior}")
@@ -457,8 +473,7 @@ def check_training_options(
         mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
     ):
         raise ValueError(
-            f"--n-workers must be in [1, --n-envs = {n_envs}] with --mode shared, "
-            f"got {n_workers!r}"
+            f"--n-workers must be in [1, --n-envs = {n_envs}] with --mode shared, got {n_workers!r}"
         )
 
 
@@ -576,12 +591,24 @@ def train(
     }
     checked = {k: v for k, v in args.items() if k not in TRAINING_OPTIONS}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
-    check_training_options(mode, n_envs, resume, init, bc_episodes, learning_rate, prior,
-                           residual_scale, n_workers, prior_standoff_m)
+    check_training_options(
+        mode,
+        n_envs,
+        resume,
+        init,
+        bc_episodes,
+        learning_rate,
+        prior,
+        residual_scale,
+        n_workers,
+        prior_standoff_m,
+    )
     hyper = dict(PPO_HYPERPARAMETERS)
     if prior != "none":
-        hyper["policy_kwargs"] = {**hyper.get("policy_kwargs", {}),
-                                  "log_std_init": PRIOR_LOG_STD_INIT}
+        hyper["policy_kwargs"] = {
+            **hyper.get("policy_kwargs", {}),
+            "log_std_init": PRIOR_LOG_STD_INIT,
+        }
     if learning_rate is not None:
         hyper["learning_rate"] = learning_rate
     if n_steps is not None and not (
@@ -600,9 +627,18 @@ def train(
     num_envs = n_envs * streams_per_copy(mode)
     meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale, prior_standoff_m)
 
-    venv = make_training_env(mode, scenario, n_envs, seed, overrides, subprocess,
-                             prior=prior, residual_scale=residual_scale, n_workers=n_workers,
-                             prior_standoff_m=prior_standoff_m)
+    venv = make_training_env(
+        mode,
+        scenario,
+        n_envs,
+        seed,
+        overrides,
+        subprocess,
+        prior=prior,
+        residual_scale=residual_scale,
+        n_workers=n_workers,
+        prior_standoff_m=prior_standoff_m,
+    )
     try:
         if resume is not None:
             model = learned.load_ppo(resume, env=venv)
@@ -794,27 +830,38 @@ def build_parser() -> argparse.ArgumentParser:
         "--bc-episodes", type=int, default=12, help="demonstration episodes for --init heuristic"
     )
     parser.add_argument(
-        "--learning-rate", type=float, default=None,
+        "--learning-rate",
+        type=float,
+        default=None,
         help=f"PPO learning rate in (0, 1) (default {PPO_HYPERPARAMETERS['learning_rate']})",
     )
     parser.add_argument(
-        "--n-workers", type=int, default=None,
+        "--n-workers",
+        type=int,
+        default=None,
         help="worker processes for the --n-envs copies, each running a block of copies "
         "(shared mode; default: one per copy)",
     )
     parser.add_argument(
-        "--prior", default="none", choices=PRIORS,
+        "--prior",
+        default="none",
+        choices=PRIORS,
         help="heuristic: learn a residual on the heuristic's action (shared mode only; "
         "see agents.residual) (default: %(default)s)",
     )
     parser.add_argument(
-        "--residual-scale", type=float, default=DEFAULT_RESIDUAL_SCALE,
+        "--residual-scale",
+        type=float,
+        default=DEFAULT_RESIDUAL_SCALE,
         help="largest change the residual makes to the heuristic's command, in (0, 2] "
         "(default: %(default)s)",
     )
     parser.add_argument(
-        "--prior-standoff", dest="prior_standoff_m", type=float,
-        default=DEFAULT_PRIOR_STANDOFF_M, metavar="METRES",
+        "--prior-standoff",
+        dest="prior_standoff_m",
+        type=float,
+        default=DEFAULT_PRIOR_STANDOFF_M,
+        metavar="METRES",
         help="the heuristic prior's stand-off distance to the target estimate, in (0, 5] "
         "(with --prior heuristic) (default: %(default)s)",
     )
@@ -829,9 +876,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
     try:
         check_arguments(**{k: v for k, v in kwargs.items() if k not in TRAINING_OPTIONS})
-        check_training_options(ns.mode, ns.n_envs, ns.resume, ns.init, ns.bc_episodes,
-                               ns.learning_rate, ns.prior, ns.residual_scale, ns.n_workers,
-                               ns.prior_standoff_m)
+        check_training_options(
+            ns.mode,
+            ns.n_envs,
+            ns.resume,
+            ns.init,
+            ns.bc_episodes,
+            ns.learning_rate,
+            ns.prior,
+            ns.residual_scale,
+            ns.n_workers,
+            ns.prior_standoff_m,
+        )
         Path(ns.out).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:
         parser.error(str(exc))

@@ -59,13 +59,17 @@ class EnvFactory:
         a worker)."""
         envs.make_config(scenario, **overrides)
         check_prior(prior, residual_scale, standoff_m=prior_standoff_m)
-        return cls(scenario, tuple(sorted(overrides.items())), render_mode, prior,
-                   float(residual_scale), float(prior_standoff_m))
+        return cls(
+            scenario,
+            tuple(sorted(overrides.items())),
+            render_mode,
+            prior,
+            float(residual_scale),
+            float(prior_standoff_m),
+        )
 
     def __call__(self) -> Any:
-        env = envs.parallel_env(
-            self.scenario, render_mode=self.render_mode, **dict(self.overrides)
-        )
+        env = envs.parallel_env(self.scenario, render_mode=self.render_mode, **dict(self.overrides))
         if self.prior == "heuristic":
             return PriorParallelEnv(env, self.residual_scale, self.prior_standoff_m)
         return env
@@ -162,8 +166,9 @@ class _GroupRunner:
 
     def reset(self, requests: list[tuple[int | None, dict | None]]) -> list[Any]:
         """``requests[s]`` = ``(seed, options)`` of copy ``s``; one reset result per copy."""
-        return [c.reset(seed, options)
-                for c, (seed, options) in zip(self.copies, requests, strict=True)]
+        return [
+            c.reset(seed, options) for c, (seed, options) in zip(self.copies, requests, strict=True)
+        ]
 
     def step(self, actions: np.ndarray) -> list[Any]:
         """``actions`` ``(count, num_robots, 2)``; one step result per copy."""

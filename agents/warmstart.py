@@ -19,9 +19,9 @@ from agents.policies import make_policy
 DEMO_SEED_BASE = 100_000
 
 
-def collect_demonstrations(scenario: str, episodes: int, seed: int,
-                           overrides: dict[str, Any], teacher: str = "heuristic"
-                           ) -> tuple[np.ndarray, np.ndarray]:
+def collect_demonstrations(
+    scenario: str, episodes: int, seed: int, overrides: dict[str, Any], teacher: str = "heuristic"
+) -> tuple[np.ndarray, np.ndarray]:
     """(observations, actions) of every robot and step of ``episodes`` teacher episodes."""
     env = envs.parallel_env(scenario, **overrides)
     policy = make_policy(teacher)
@@ -42,9 +42,17 @@ def collect_demonstrations(scenario: str, episodes: int, seed: int,
     return np.asarray(xs, np.float32), np.asarray(ys, np.float32)
 
 
-def behaviour_clone(model: Any, observations: np.ndarray, actions: np.ndarray, *,
-                    epochs: int = 30, batch_size: int = 256, lr: float = 1e-3, seed: int = 0,
-                    exploration_std: float = 0.3) -> dict[str, float]:
+def behaviour_clone(
+    model: Any,
+    observations: np.ndarray,
+    actions: np.ndarray,
+    *,
+    epochs: int = 30,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    seed: int = 0,
+    exploration_std: float = 0.3,
+) -> dict[str, float]:
     """Maximise the log-likelihood of ``actions`` under the PPO actor (shared mode), then
     set the actor's std to ``exploration_std`` so that PPO still explores.
 
@@ -61,7 +69,7 @@ def behaviour_clone(model: Any, observations: np.ndarray, actions: np.ndarray, *
     for _ in range(epochs):
         order = torch.randperm(len(x), generator=gen)
         for i in range(0, len(x), batch_size):
-            idx = order[i:i + batch_size]
+            idx = order[i : i + batch_size]
             dist = policy.get_distribution(x[idx])
             loss = -dist.log_prob(y[idx]).mean()
             opt.zero_grad()
@@ -72,5 +80,8 @@ def behaviour_clone(model: Any, observations: np.ndarray, actions: np.ndarray, *
             history.append(float(((mean.clamp(-1, 1) - y) ** 2).mean()))
     with torch.no_grad():
         policy.log_std.fill_(float(np.log(exploration_std)))
-    return {"bc_mse_first_epoch": history[0], "bc_mse_last_epoch": history[-1],
-            "bc_samples": int(len(x))}
+    return {
+        "bc_mse_first_epoch": history[0],
+        "bc_mse_last_epoch": history[-1],
+        "bc_samples": int(len(x)),
+    }

@@ -53,8 +53,9 @@ def _actions(rng: np.random.Generator) -> np.ndarray:
     return rng.uniform(-1, 1, (NUM_ROBOTS, 2))
 
 
-def floor_steps_per_s(steps: int, seed: int, actions: np.ndarray | None = None,
-                      **overrides) -> tuple[float, float]:
+def floor_steps_per_s(
+    steps: int, seed: int, actions: np.ndarray | None = None, **overrides
+) -> tuple[float, float]:
     """Move the world and render the three cameras, nothing else. ``actions`` (steps, 3, 2)
     replays recorded commands (the same camera poses as the env run that made them);
     otherwise uniform random commands."""
@@ -76,8 +77,9 @@ def floor_steps_per_s(steps: int, seed: int, actions: np.ndarray | None = None,
     return steps / total, 1000.0 * render_s / (steps * NUM_ROBOTS)
 
 
-def env_steps_per_s(steps: int, seed: int, policy: str | None = None,
-                    **overrides) -> tuple[float, dict[str, float], np.ndarray]:
+def env_steps_per_s(
+    steps: int, seed: int, policy: str | None = None, **overrides
+) -> tuple[float, dict[str, float], np.ndarray]:
     """Full env steps per second, the per-stage breakdown in ms per step, and the commands
     applied (steps, 3, 2). With ``policy`` (a baseline name, e.g. ``heuristic``) its actions
     drive the robots and only ``env.step`` is timed; otherwise uniform random commands."""
@@ -122,8 +124,9 @@ def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int, n_workers: int = 0
     """Robot steps/s of ``n_envs`` copies on ``n_workers`` processes (0: in this process)."""
     from agents.sb3_vec import MultiRobotVecEnv
 
-    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, subprocess=n_workers > 0,
-                           n_workers=max(1, n_workers))
+    vec = MultiRobotVecEnv(
+        "hard", n_envs=n_envs, seed=seed, subprocess=n_workers > 0, n_workers=max(1, n_workers)
+    )
     rng = np.random.default_rng(0)
     vec.reset()
     actions = rng.uniform(-1, 1, (vec.num_envs, 2)).astype(np.float32)
@@ -145,8 +148,16 @@ def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int, n_workers: int
     torch.set_num_threads(1)
     vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, n_workers=n_workers)
     n_steps = max(16, timesteps // vec.num_envs // 2)
-    model = PPO("MlpPolicy", vec, n_steps=n_steps, batch_size=min(64, n_steps * vec.num_envs),
-                n_epochs=4, seed=seed, verbose=0, device="cpu")
+    model = PPO(
+        "MlpPolicy",
+        vec,
+        n_steps=n_steps,
+        batch_size=min(64, n_steps * vec.num_envs),
+        n_epochs=4,
+        seed=seed,
+        verbose=0,
+        device="cpu",
+    )
     model.learn(n_steps * vec.num_envs)  # warm-up rollout and update
     start = time.perf_counter()
     model.learn(2 * n_steps * vec.num_envs, reset_num_timesteps=False)
@@ -170,17 +181,30 @@ def scaling(steps: int, seed: int, rounds: int = 3) -> dict[str, list[dict]]:
     rows_res = []
     for w, h in ((64, 48), (128, 96), (192, 144), (256, 192), (320, 240)):
         floor, full, render_ms = _best_of(rounds, steps, seed, image_width=w, image_height=h)
-        rows_res.append({"resolution": f"{w}x{h}", "render_ms_per_frame": render_ms,
-                         "floor_steps_per_s": floor, "env_steps_per_s": full,
-                         "ratio": full / floor})
+        rows_res.append(
+            {
+                "resolution": f"{w}x{h}",
+                "render_ms_per_frame": render_ms,
+                "floor_steps_per_s": floor,
+                "env_steps_per_s": full,
+                "ratio": full / floor,
+            }
+        )
     rows_look = []
     for n in (0, 1, 2, 3, 4):
-        counts = dict(num_shape_twins=n, num_colour_twins=n, num_near_twins=n,
-                      num_moving_lookalikes=min(n, 3))
+        counts = dict(
+            num_shape_twins=n, num_colour_twins=n, num_near_twins=n, num_moving_lookalikes=min(n, 3)
+        )
         floor, full, render_ms = _best_of(rounds, steps, seed, **counts)
-        rows_look.append({"lookalikes": 3 * n, "render_ms_per_frame": render_ms,
-                          "floor_steps_per_s": floor, "env_steps_per_s": full,
-                          "ratio": full / floor})
+        rows_look.append(
+            {
+                "lookalikes": 3 * n,
+                "render_ms_per_frame": render_ms,
+                "floor_steps_per_s": floor,
+                "env_steps_per_s": full,
+                "ratio": full / floor,
+            }
+        )
     return {"resolution": rows_res, "lookalikes": rows_look}
 
 
@@ -188,12 +212,17 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--rounds", type=int, default=5,
-                        help="alternating floor/env rounds; medians are reported")
+    parser.add_argument(
+        "--rounds", type=int, default=5, help="alternating floor/env rounds; medians are reported"
+    )
     parser.add_argument("--json", default=None)
     parser.add_argument("--no-vec", action="store_true", help="skip the VecEnv and PPO parts")
-    parser.add_argument("--vec-copies", type=int, default=4,
-                        help="env copies of the 2-process VecEnv (default: %(default)s)")
+    parser.add_argument(
+        "--vec-copies",
+        type=int,
+        default=4,
+        help="env copies of the 2-process VecEnv (default: %(default)s)",
+    )
     parser.add_argument("--scaling", action="store_true", help="resolution/look-alike tables")
     args = parser.parse_args(argv)
     if args.steps < 10:
@@ -216,11 +245,19 @@ def main(argv: list[str] | None = None) -> dict:
         stage_rows.append(stages)
     ratios = [f / b for f, b in zip(fulls, floors, strict=True)]
     stages = {k: float(np.median([row[k] for row in stage_rows])) for k in stage_rows[0]}
-    result = {"scenario": "hard", "steps": args.steps, "rounds": args.rounds,
-              "floor_steps_per_s": max(floors), "env_steps_per_s": max(fulls),
-              "ratio": max(fulls) / max(floors), "ratio_median": float(np.median(ratios)),
-              "ratio_min": min(ratios), "ratio_max": max(ratios),
-              "render_ms_per_frame": float(np.median(renders)), "stage_ms_per_step": stages}
+    result = {
+        "scenario": "hard",
+        "steps": args.steps,
+        "rounds": args.rounds,
+        "floor_steps_per_s": max(floors),
+        "env_steps_per_s": max(fulls),
+        "ratio": max(fulls) / max(floors),
+        "ratio_median": float(np.median(ratios)),
+        "ratio_min": min(ratios),
+        "ratio_max": max(ratios),
+        "render_ms_per_frame": float(np.median(renders)),
+        "stage_ms_per_step": stages,
+    }
     # The same with the heuristic driving (trackers run most of the time, as under a
     # trained policy); its floor replays the commands the env applied, so the cameras see
     # the same views.
@@ -230,12 +267,16 @@ def main(argv: list[str] | None = None) -> dict:
         h_floors.append(floor_steps_per_s(args.steps, args.seed, actions=applied)[0])
         h_fulls.append(full)
         h_stage_rows.append(h_stages)
-    result.update({
-        "heuristic_floor_steps_per_s": max(h_floors),
-        "heuristic_env_steps_per_s": max(h_fulls),
-        "heuristic_ratio": max(h_fulls) / max(h_floors),
-        "heuristic_stage_ms_per_step": {
-            k: float(np.median([row[k] for row in h_stage_rows])) for k in h_stage_rows[0]}})
+    result.update(
+        {
+            "heuristic_floor_steps_per_s": max(h_floors),
+            "heuristic_env_steps_per_s": max(h_fulls),
+            "heuristic_ratio": max(h_fulls) / max(h_floors),
+            "heuristic_stage_ms_per_step": {
+                k: float(np.median([row[k] for row in h_stage_rows])) for k in h_stage_rows[0]
+            },
+        }
+    )
     if not args.no_vec:
         # The machine is shared and noisy: alternate the two set-ups and take medians.
         k = args.vec_copies
@@ -248,11 +289,17 @@ def main(argv: list[str] | None = None) -> dict:
             runs["two_1"].append(vec_agent_steps_per_s(2, args.steps // 2, args.seed, 2))
         med = {name: float(np.median(v)) for name, v in runs.items()}
         ppo = ppo_agent_steps_per_s(k, args.steps * 3, args.seed, n_workers=2)
-        result.update({"vec_copies": k, "vec_agent_steps_per_s_1proc": med["one"],
-                       "vec_agent_steps_per_s": med["two"],
-                       "vec_speedup_2proc": med["two"] / med["one"],
-                       "vec_speedup_2proc_1copy": med["two_1"] / med["one_1"],
-                       "ppo_agent_steps_per_s": ppo, "ppo_to_vec_ratio": ppo / med["two"]})
+        result.update(
+            {
+                "vec_copies": k,
+                "vec_agent_steps_per_s_1proc": med["one"],
+                "vec_agent_steps_per_s": med["two"],
+                "vec_speedup_2proc": med["two"] / med["one"],
+                "vec_speedup_2proc_1copy": med["two_1"] / med["one_1"],
+                "ppo_agent_steps_per_s": ppo,
+                "ppo_to_vec_ratio": ppo / med["two"],
+            }
+        )
     if args.scaling:
         result["scaling"] = scaling(max(10, args.steps // 3), args.seed)
     for k, v in result.items():
@@ -264,8 +311,12 @@ def main(argv: list[str] | None = None) -> dict:
     for name, rows in result.get("scaling", {}).items():
         print(f"scaling with {name}:")
         for row in rows:
-            print("   " + "  ".join(f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}"
-                                    for k, v in row.items()))
+            print(
+                "   "
+                + "  ".join(
+                    f"{k}={v:.2f}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()
+                )
+            )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)

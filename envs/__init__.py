@@ -1,8 +1,8 @@
 """The PyBullet world and the PettingZoo environments.
 
-    >>> import envs
-    >>> env = envs.parallel_env(scenario="hard", render_mode="rgb_array")
-    >>> obs, infos = env.reset(seed=0)
+>>> import envs
+>>> env = envs.parallel_env(scenario="hard", render_mode="rgb_array")
+>>> obs, infos = env.reset(seed=0)
 """
 
 from __future__ import annotations
@@ -19,8 +19,9 @@ from envs.scenarios import PRESETS, SCENARIOS, make_config, paper_script
 raw_env = MultiRobotTrackingEnv
 
 
-def parallel_env(scenario: str = "hard", render_mode: str | None = None,
-                 **overrides: Any) -> MultiRobotTrackingEnv:
+def parallel_env(
+    scenario: str = "hard", render_mode: str | None = None, **overrides: Any
+) -> MultiRobotTrackingEnv:
     """The PettingZoo ``ParallelEnv`` (see ``MultiRobotTrackingEnv`` for the arguments)."""
     return MultiRobotTrackingEnv(scenario=scenario, render_mode=render_mode, **overrides)
 
@@ -31,5 +32,15 @@ def env(scenario: str = "hard", render_mode: str | None = None, **overrides: Any
     return wrappers.OrderEnforcingWrapper(aec)
 
 
-__all__ = ["AGENTS", "EnvConfig", "MultiRobotTrackingEnv", "PRESETS", "SCENARIOS", "env",
-           "make_config", "paper_script", "parallel_env", "raw_env"]
+__all__ = [
+    "AGENTS",
+    "EnvConfig",
+    "MultiRobotTrackingEnv",
+    "PRESETS",
+    "SCENARIOS",
+    "env",
+    "make_config",
+    "paper_script",
+    "parallel_env",
+    "raw_env",
+]

@@ -21,20 +21,25 @@ class Camera:
     """Forward camera mounted on a robot (same mounting for every robot)."""
 
     def __init__(self, cfg: EnvConfig) -> None:
-        self.model = CameraModel(cfg.image_width, cfg.image_height, cfg.fov_deg, cfg.near_m,
-                                 cfg.far_m)
+        self.model = CameraModel(
+            cfg.image_width, cfg.image_height, cfg.fov_deg, cfg.near_m, cfg.far_m
+        )
         self.width = cfg.image_width
         self.height = cfg.image_height
         self.mount_forward_m = cfg.camera_mount_forward_m
         self.mount_height_m = cfg.camera_mount_height_m
         self.pitch_deg = cfg.camera_pitch_deg
         self.projection_matrix = p.computeProjectionMatrixFOV(
-            cfg.fov_deg, cfg.image_width / cfg.image_height, cfg.near_m, cfg.far_m)
+            cfg.fov_deg, cfg.image_width / cfg.image_height, cfg.near_m, cfg.far_m
+        )
 
     def pose(self, x: float, y: float, yaw: float) -> CameraPose:
         """Camera pose for a robot at (x, y) with heading ``yaw`` (rad)."""
-        eye = (x + self.mount_forward_m * np.cos(yaw), y + self.mount_forward_m * np.sin(yaw),
-               self.mount_height_m)
+        eye = (
+            x + self.mount_forward_m * np.cos(yaw),
+            y + self.mount_forward_m * np.sin(yaw),
+            self.mount_height_m,
+        )
         return CameraPose(eye, float(yaw), self.pitch_deg)
 
     def view_matrix(self, pose: CameraPose) -> tuple[float, ...]:
@@ -42,15 +47,22 @@ class Camera:
         eye = pose.eye
         return p.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), up.tolist())
 
-    def render(self, client: int, pose: CameraPose, light: Light
-               ) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, client: int, pose: CameraPose, light: Light) -> tuple[np.ndarray, np.ndarray]:
         """RGB image (H, W, 3) uint8 and segmentation mask (H, W) int32 (body id, -1 = none)."""
         _, _, rgba, _, seg = p.getCameraImage(
-            self.width, self.height, self.view_matrix(pose), self.projection_matrix,
-            renderer=p.ER_TINY_RENDERER, shadow=0,
-            lightDirection=light.direction, lightColor=light.colour,
-            lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
-            lightSpecularCoeff=light.specular, physicsClientId=client)
+            self.width,
+            self.height,
+            self.view_matrix(pose),
+            self.projection_matrix,
+            renderer=p.ER_TINY_RENDERER,
+            shadow=0,
+            lightDirection=light.direction,
+            lightColor=light.colour,
+            lightAmbientCoeff=light.ambient,
+            lightDiffuseCoeff=light.diffuse,
+            lightSpecularCoeff=light.specular,
+            physicsClientId=client,
+        )
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)
         seg = np.asarray(seg, dtype=np.int32).reshape(self.height, self.width)
         # (cvtColor drops the alpha channel ~30x faster than a strided numpy copy)

@@ -18,8 +18,9 @@ LAYOUTS = ("random", "paper")
 FUSION_MODES = ("adaptive", "fixed", "single", "hog", "hs")
 
 
-def _check_range(name: str, value: Any, low: float, high: float, *, integer: bool = False,
-                 low_open: bool = False) -> None:
+def _check_range(
+    name: str, value: Any, low: float, high: float, *, integer: bool = False, low_open: bool = False
+) -> None:
     """Raise a ValueError naming ``name`` unless ``low <= value <= high`` (finite)."""
     kind = "an integer" if integer else "a number"
     if integer:
@@ -36,8 +37,11 @@ def _check_range(name: str, value: Any, low: float, high: float, *, integer: boo
 
 def _check_interval(name: str, value: Any, low: float, high: float) -> None:
     """A (min, max) pair with low <= min <= max <= high."""
-    if (not isinstance(value, tuple) or len(value) != 2
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+    if (
+        not isinstance(value, tuple)
+        or len(value) != 2
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
         raise ValueError(f"{name} must be a (min, max) tuple of numbers, got {value!r}")
     lo, hi = value
     if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi <= high):
@@ -50,8 +54,11 @@ def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
 
 
 def _check_rgb(name: str, value: Any) -> None:
-    if (not isinstance(value, tuple) or len(value) != 3
-            or not all(isinstance(v, (int, float)) and 0.0 <= v <= 1.0 for v in value)):
+    if (
+        not isinstance(value, tuple)
+        or len(value) != 3
+        or not all(isinstance(v, (int, float)) and 0.0 <= v <= 1.0 for v in value)
+    ):
         raise ValueError(f"{name} must be an (r, g, b) tuple with values in [0, 1], got {value!r}")
 
 
@@ -159,17 +166,29 @@ class EnvConfig:
         _check_range("far_m", self.far_m, self.near_m, 500.0, low_open=True)
         _check_range("camera_mount_height_m", self.camera_mount_height_m, 0.05, 2.0)
         # The eye must sit outside the robot's own body (TinyRenderer can hang otherwise).
-        _check_range("camera_mount_forward_m", self.camera_mount_forward_m,
-                     self.robot_radius_m, 2.0, low_open=True)
+        _check_range(
+            "camera_mount_forward_m",
+            self.camera_mount_forward_m,
+            self.robot_radius_m,
+            2.0,
+            low_open=True,
+        )
         _check_range("camera_pitch_deg", self.camera_pitch_deg, -45.0, 80.0)
         _check_range("target_speed_mps", self.target_speed_mps, 0.0, 3.0)
         _check_rgb("target_colour_rgb", self.target_colour_rgb)
-        for name in ("num_shape_twins", "num_colour_twins", "num_near_twins", "num_boxes",
-                     "num_pillars", "num_wall_segments"):
+        for name in (
+            "num_shape_twins",
+            "num_colour_twins",
+            "num_near_twins",
+            "num_boxes",
+            "num_pillars",
+            "num_wall_segments",
+        ):
             _check_range(name, getattr(self, name), 0, 12, integer=True)
         n_lookalikes = self.num_shape_twins + self.num_colour_twins + self.num_near_twins
-        _check_range("num_moving_lookalikes", self.num_moving_lookalikes, 0, n_lookalikes,
-                     integer=True)
+        _check_range(
+            "num_moving_lookalikes", self.num_moving_lookalikes, 0, n_lookalikes, integer=True
+        )
         _check_range("near_twin_hue_offset_deg", self.near_twin_hue_offset_deg, 3.0, 90.0)
         _check_range("lookalike_speed_mps", self.lookalike_speed_mps, 0.0, 3.0)
         _check_choice("light_mode", self.light_mode, LIGHT_MODES)
@@ -182,8 +201,10 @@ class EnvConfig:
         _check_range("collision_penalty", self.collision_penalty, 0.0, 100.0)
         _check_range("false_lock_penalty", self.false_lock_penalty, 0.0, 100.0)
         if self.model_dir is not None and not isinstance(self.model_dir, str):
-            raise ValueError(f"model_dir must be None (the shipped models) or a directory path "
-                             f"string, got {self.model_dir!r}")
+            raise ValueError(
+                f"model_dir must be None (the shipped models) or a directory path "
+                f"string, got {self.model_dir!r}"
+            )
         _check_range("blas_threads", self.blas_threads, 0, 256, integer=True)
         _check_range("opencv_threads", self.opencv_threads, 0, 256, integer=True)
         _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
@@ -192,8 +213,9 @@ class EnvConfig:
         _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)
         for name in ("research_on_loss", "reanchor_tracker"):
             if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be a bool (True or False), got "
-                                 f"{getattr(self, name)!r}")
+                raise ValueError(
+                    f"{name} must be a bool (True or False), got {getattr(self, name)!r}"
+                )
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:
@@ -205,7 +227,8 @@ class EnvConfig:
         unknown = sorted(k for k in overrides if k not in allowed)
         if unknown:
             raise ValueError(
-                f"unknown option(s) {unknown}; allowed options are: {', '.join(allowed)}")
+                f"unknown option(s) {unknown}; allowed options are: {', '.join(allowed)}"
+            )
         return dataclasses.replace(self, **overrides)
 
     @property

@@ -60,13 +60,21 @@ def mask_boxes(seg: np.ndarray, ids: list[int]) -> dict[int, tuple[int, int, int
     for bid in ids:
         ys, xs = np.nonzero(seg == bid)
         if len(xs):
-            out[bid] = (int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1),
-                        int(ys.max() - ys.min() + 1))
+            out[bid] = (
+                int(xs.min()),
+                int(ys.min()),
+                int(xs.max() - xs.min() + 1),
+                int(ys.max() - ys.min() + 1),
+            )
     return out
 
 
-def place_view(world: World, rng: np.random.Generator, aim_index: int,
-               distance_range_m: tuple[float, float] = (0.6, 4.5)) -> bool:
+def place_view(
+    world: World,
+    rng: np.random.Generator,
+    aim_index: int,
+    distance_range_m: tuple[float, float] = (0.6, 4.5),
+) -> bool:
     """Move robot_0 to a random free pose looking roughly at object ``aim_index``."""
     cfg = world.cfg
     ox, oy, _ = world.object_poses[aim_index]
@@ -86,9 +94,14 @@ def place_view(world: World, rng: np.random.Generator, aim_index: int,
     return False
 
 
-def render_crops(scene_seeds: list[int], views_per_scene: int, seed: int,
-                 scenario: str = "hard", proposals: ProposalExtractor | None = None,
-                 jitter_copies: int = 1) -> CropSet:
+def render_crops(
+    scene_seeds: list[int],
+    views_per_scene: int,
+    seed: int,
+    scenario: str = "hard",
+    proposals: ProposalExtractor | None = None,
+    jitter_copies: int = 1,
+) -> CropSet:
     """Render views of the given scenes and return their labelled crops.
 
     Every random choice comes from ``seed`` and the scene seeds, so the set is reproducible.
@@ -103,8 +116,10 @@ def render_crops(scene_seeds: list[int], views_per_scene: int, seed: int,
             layout = random_layout(cfg, np.random.default_rng(int(scene)), NUM_ROBOTS)
             world.build(layout)
             objects = layout.objects
-            kind_of = {bid: ("occluder" if o.kind in OCCLUDER_KINDS else o.kind)
-                       for bid, o in zip(world.body_ids, objects, strict=True)}
+            kind_of = {
+                bid: ("occluder" if o.kind in OCCLUDER_KINDS else o.kind)
+                for bid, o in zip(world.body_ids, objects, strict=True)
+            }
             kind_of.update({rid: "robot" for rid in world.robot_ids})
             lookalikes = [i for i, o in enumerate(objects) if o.kind in KINDS[1:4]]
             for _ in range(views_per_scene):
@@ -122,18 +137,26 @@ def render_crops(scene_seeds: list[int], views_per_scene: int, seed: int,
                     for _ in range(jitter_copies):
                         bw, bh = box[2], box[3]
                         j = rng.uniform(-0.12, 0.12, 4) * (bw, bh, bw, bh)
-                        cand.append(np.array([[box[0] + j[0], box[1] + j[1], bw + j[2],
-                                               bh + j[3]]]))
+                        cand.append(
+                            np.array([[box[0] + j[0], box[1] + j[1], bw + j[2], bh + j[3]]])
+                        )
                 boxes = np.vstack(cand)
                 boxes[:, 2:] = np.maximum(boxes[:, 2:], 2.0)
-                inside = (boxes[:, 0] + boxes[:, 2] > 0) & (boxes[:, 1] + boxes[:, 3] > 0) & \
-                         (boxes[:, 0] < cfg.image_width) & (boxes[:, 1] < cfg.image_height)
+                inside = (
+                    (boxes[:, 0] + boxes[:, 2] > 0)
+                    & (boxes[:, 1] + boxes[:, 3] > 0)
+                    & (boxes[:, 0] < cfg.image_width)
+                    & (boxes[:, 1] < cfg.image_height)
+                )
                 boxes = boxes[inside]
                 if not len(boxes):
                     continue
                 target_box = gt.get(world.body_ids[0])
-                big_enough = target_box is not None and target_box[2] >= MIN_TARGET_BOX_PX[0] \
+                big_enough = (
+                    target_box is not None
+                    and target_box[2] >= MIN_TARGET_BOX_PX[0]
                     and target_box[3] >= MIN_TARGET_BOX_PX[1]
+                )
                 t_iou = box_iou(boxes, target_box) if target_box else np.zeros(len(boxes))
                 lab = np.full(len(boxes), -1)
                 lab[t_iou < 0.2] = 0
@@ -149,7 +172,7 @@ def render_crops(scene_seeds: list[int], views_per_scene: int, seed: int,
                 for i in np.nonzero(lab == 0)[0]:
                     best, best_iou = None, 0.2
                     for bid, b in others:
-                        v = box_iou(boxes[i:i + 1], b)[0]
+                        v = box_iou(boxes[i : i + 1], b)[0]
                         if v > best_iou:
                             best, best_iou = bid, v
                     if best is not None:
@@ -163,5 +186,11 @@ def render_crops(scene_seeds: list[int], views_per_scene: int, seed: int,
                 heights.append(boxes[:, 3].copy())
     finally:
         world.close()
-    return CropSet(np.vstack(hogs), np.vstack(hss), np.concatenate(labels),
-                   np.concatenate(kinds), np.concatenate(scenes), np.concatenate(heights))
+    return CropSet(
+        np.vstack(hogs),
+        np.vstack(hss),
+        np.concatenate(labels),
+        np.concatenate(kinds),
+        np.concatenate(scenes),
+        np.concatenate(heights),
+    )

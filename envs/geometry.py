@@ -39,8 +39,9 @@ def circle_rect_distance(px: float, py: float, rects: np.ndarray) -> np.ndarray:
     return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0))
 
 
-def circle_collides(px: float, py: float, radius: float, obstacles: Obstacles,
-                    others: np.ndarray | None = None) -> bool:
+def circle_collides(
+    px: float, py: float, radius: float, obstacles: Obstacles, others: np.ndarray | None = None
+) -> bool:
     """Whether a circle at (px, py) overlaps any obstacle or any circle in ``others``
     (rows (x, y, radius))."""
     if len(obstacles.rects) and np.any(circle_rect_distance(px, py, obstacles.rects) < radius):
@@ -56,8 +57,9 @@ def circle_collides(px: float, py: float, radius: float, obstacles: Obstacles,
     return False
 
 
-def unicycle_step(x: float, y: float, yaw: float, speed_mps: float, turn_radps: float,
-                  dt_s: float) -> tuple[float, float, float]:
+def unicycle_step(
+    x: float, y: float, yaw: float, speed_mps: float, turn_radps: float, dt_s: float
+) -> tuple[float, float, float]:
     """One step of unicycle kinematics, integrated exactly (arc of constant curvature).
 
     Straight motion moves ``speed * dt`` along the heading; with turning, the robot follows

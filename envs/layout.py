@@ -24,8 +24,14 @@ CAR_CABIN_TOP_M = 0.28
 CAR_RADIUS_M = float(np.hypot(CAR_HALF_LENGTH_M, CAR_HALF_WIDTH_M))
 
 # Colours chosen far from the target's hue for shape twins, muted ones for occluders.
-SHAPE_TWIN_COLOURS = ((0.12, 0.25, 0.85), (0.1, 0.65, 0.2), (0.9, 0.85, 0.15),
-                      (0.55, 0.2, 0.75), (0.15, 0.7, 0.75), (0.95, 0.95, 0.95))
+SHAPE_TWIN_COLOURS = (
+    (0.12, 0.25, 0.85),
+    (0.1, 0.65, 0.2),
+    (0.9, 0.85, 0.15),
+    (0.55, 0.2, 0.75),
+    (0.15, 0.7, 0.75),
+    (0.95, 0.95, 0.95),
+)
 OCCLUDER_COLOURS = ((0.45, 0.38, 0.3), (0.35, 0.4, 0.48), (0.55, 0.55, 0.5), (0.3, 0.33, 0.3))
 COLOUR_TWIN_SHAPES = ("box", "cylinder", "sphere")
 
@@ -97,19 +103,23 @@ class Layout:
                 rects.append((o.x, o.y, o.size[0], o.size[1], o.yaw))
             else:
                 circles.append((o.x, o.y, o.radius_m))
-        return Obstacles(np.asarray(rects, dtype=np.float64).reshape(-1, 5),
-                         np.asarray(circles, dtype=np.float64).reshape(-1, 3))
+        return Obstacles(
+            np.asarray(rects, dtype=np.float64).reshape(-1, 5),
+            np.asarray(circles, dtype=np.float64).reshape(-1, 3),
+        )
 
 
 def arena_walls(cfg: EnvConfig, thickness_m: float = 0.1) -> np.ndarray:
     """The four walls as oriented rectangles (cx, cy, half_x, half_y, yaw)."""
     hx, hy, t = cfg.arena_x_m / 2, cfg.arena_y_m / 2, thickness_m / 2
-    return np.array([
-        (0.0, hy + t, hx + 2 * t, t, 0.0),
-        (0.0, -hy - t, hx + 2 * t, t, 0.0),
-        (hx + t, 0.0, t, hy + 2 * t, 0.0),
-        (-hx - t, 0.0, t, hy + 2 * t, 0.0),
-    ])
+    return np.array(
+        [
+            (0.0, hy + t, hx + 2 * t, t, 0.0),
+            (0.0, -hy - t, hx + 2 * t, t, 0.0),
+            (hx + t, 0.0, t, hy + 2 * t, 0.0),
+            (-hx - t, 0.0, t, hy + 2 * t, 0.0),
+        ]
+    )
 
 
 def _hue_shift(rgb: tuple[float, float, float], degrees: float) -> tuple[float, float, float]:
@@ -136,12 +146,19 @@ def sample_light(cfg: EnvConfig, rng: np.random.Generator) -> Light:
     """A random light from the config's ranges (direction above the horizon, tinted colour)."""
     elev = np.deg2rad(rng.uniform(*cfg.light_elevation_range_deg))
     azim = rng.uniform(0.0, 2.0 * np.pi)
-    direction = (float(np.cos(elev) * np.cos(azim)), float(np.cos(elev) * np.sin(azim)),
-                 float(np.sin(elev)))
+    direction = (
+        float(np.cos(elev) * np.cos(azim)),
+        float(np.cos(elev) * np.sin(azim)),
+        float(np.sin(elev)),
+    )
     colour = tuple(float(c) for c in 1.0 - rng.uniform(0.0, cfg.light_tint_max, size=3))
-    return Light(direction, colour, float(rng.uniform(*cfg.light_ambient_range)),
-                 float(rng.uniform(*cfg.light_diffuse_range)),
-                 float(rng.uniform(*cfg.light_specular_range)))
+    return Light(
+        direction,
+        colour,
+        float(rng.uniform(*cfg.light_ambient_range)),
+        float(rng.uniform(*cfg.light_diffuse_range)),
+        float(rng.uniform(*cfg.light_specular_range)),
+    )
 
 
 FIXED_LIGHT = Light(FIXED_LIGHT_DIRECTION, (1.0, 1.0, 1.0), 0.6, 0.45, 0.1)
@@ -155,8 +172,9 @@ def _lights(cfg: EnvConfig, rng: np.random.Generator, n: int) -> tuple[Light, ..
     return tuple(sample_light(cfg, rng) for _ in range(n))
 
 
-def _object_shape(kind: str, index: int, rng: np.random.Generator
-                  ) -> tuple[str, tuple[float, float, float], float]:
+def _object_shape(
+    kind: str, index: int, rng: np.random.Generator
+) -> tuple[str, tuple[float, float, float], float]:
     """(shape, size, bounding radius) for an object kind."""
     car = ("car", (CAR_HALF_LENGTH_M, CAR_HALF_WIDTH_M, CAR_CABIN_TOP_M / 2), CAR_RADIUS_M)
     if kind in ("target", "shape_twin", "near_twin"):
@@ -180,8 +198,9 @@ def _object_shape(kind: str, index: int, rng: np.random.Generator
     raise ValueError(f"unknown object kind {kind!r}")
 
 
-def footprint_points(shape: str, size: tuple[float, float, float], x: float, y: float,
-                     yaw: float) -> tuple[np.ndarray, np.ndarray, float]:
+def footprint_points(
+    shape: str, size: tuple[float, float, float], x: float, y: float, yaw: float
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Points covering an object's ground footprint, and the padding radius around them.
 
     Boxes are covered by a grid of points at most 0.1 m apart (padding = half the spacing's
@@ -212,21 +231,39 @@ def random_layout(cfg: EnvConfig, rng: np.random.Generator, num_robots: int = 3)
     objects: list[ObjectSpec] = []
     s0 = float(rng.uniform(0.0, target_path.length))
     tx, ty, tyaw = target_path.pose(s0)
-    objects.append(ObjectSpec("target", "target", "car", cfg.target_colour_rgb,
-                              _object_shape("target", 0, rng)[1], tx, ty, tyaw, CAR_RADIUS_M,
-                              target_path, s0, cfg.target_speed_mps))
+    objects.append(
+        ObjectSpec(
+            "target",
+            "target",
+            "car",
+            cfg.target_colour_rgb,
+            _object_shape("target", 0, rng)[1],
+            tx,
+            ty,
+            tyaw,
+            CAR_RADIUS_M,
+            target_path,
+            s0,
+            cfg.target_speed_mps,
+        )
+    )
 
     # Occluders first, largest first: they are the hardest to fit.
     kinds: list[tuple[str, int]] = [("wall_segment", i) for i in range(cfg.num_wall_segments)]
     kinds += [("box", i) for i in range(cfg.num_boxes)]
     kinds += [("pillar", i) for i in range(cfg.num_pillars)]
     first_lookalike = len(kinds)
-    for kind, count in (("shape_twin", cfg.num_shape_twins), ("colour_twin", cfg.num_colour_twins),
-                        ("near_twin", cfg.num_near_twins)):
+    for kind, count in (
+        ("shape_twin", cfg.num_shape_twins),
+        ("colour_twin", cfg.num_colour_twins),
+        ("near_twin", cfg.num_near_twins),
+    ):
         kinds += [(kind, i) for i in range(count)]
     # The first num_moving_lookalikes look-alikes (round-robin over kinds) move.
-    order = sorted(range(first_lookalike, len(kinds)),
-                   key=lambda i: (kinds[i][1], LOOKALIKE_KINDS.index(kinds[i][0])))
+    order = sorted(
+        range(first_lookalike, len(kinds)),
+        key=lambda i: (kinds[i][1], LOOKALIKE_KINDS.index(kinds[i][0])),
+    )
     moving = set(order[: cfg.num_moving_lookalikes])
 
     placed = np.zeros((0, 3))  # (x, y, radius) of static things, for spacing
@@ -247,8 +284,22 @@ def random_layout(cfg: EnvConfig, rng: np.random.Generator, num_robots: int = 3)
             path = mover_paths[mover_count % len(mover_paths)]
             start = float(rng.uniform(0.0, path.length))
             mx, my, myaw = path.pose(start)
-            objects.append(ObjectSpec(name, kind, shape, rgb, size, mx, my, myaw, radius, path,
-                                      start, cfg.lookalike_speed_mps))
+            objects.append(
+                ObjectSpec(
+                    name,
+                    kind,
+                    shape,
+                    rgb,
+                    size,
+                    mx,
+                    my,
+                    myaw,
+                    radius,
+                    path,
+                    start,
+                    cfg.lookalike_speed_mps,
+                )
+            )
             mover_count += 1
             continue
         # Static: keep clear of every path band and of other static things.
@@ -258,18 +309,21 @@ def random_layout(cfg: EnvConfig, rng: np.random.Generator, num_robots: int = 3)
             yaw = float(rng.uniform(-np.pi, np.pi))
             fx, fy, pad = footprint_points(shape, size, x, y, yaw)
             clearance = pad + CAR_RADIUS_M + 0.12
-            if any(np.min(path.distance_to(fx, fy)) < clearance
-                   for path in (target_path, *mover_paths)):
+            if any(
+                np.min(path.distance_to(fx, fy)) < clearance for path in (target_path, *mover_paths)
+            ):
                 continue
-            if len(placed) and np.any(np.hypot(placed[:, 0] - x, placed[:, 1] - y)
-                                      < placed[:, 2] + radius + 0.15):
+            if len(placed) and np.any(
+                np.hypot(placed[:, 0] - x, placed[:, 1] - y) < placed[:, 2] + radius + 0.15
+            ):
                 continue
             break
         else:
             raise ValueError(
                 f"could not place {name} without overlap after 500 tries; lower the object "
                 f"counts or enlarge the arena (arena_x_m={cfg.arena_x_m}, "
-                f"arena_y_m={cfg.arena_y_m})")
+                f"arena_y_m={cfg.arena_y_m})"
+            )
         placed = np.vstack([placed, (x, y, radius)])
         objects.append(ObjectSpec(name, kind, shape, rgb, size, x, y, yaw, radius))
 
@@ -285,8 +339,11 @@ def random_layout(cfg: EnvConfig, rng: np.random.Generator, num_robots: int = 3)
             r = cfg.robot_radius_m
             if target_path.distance_to(x, y)[0] < r + CAR_RADIUS_M + 0.3:
                 continue
-            others = np.vstack([bodies, [(sx, sy, r + 0.3) for sx, sy, _ in starts]]) \
-                if starts else bodies
+            others = (
+                np.vstack([bodies, [(sx, sy, r + 0.3) for sx, sy, _ in starts]])
+                if starts
+                else bodies
+            )
             if circle_collides(x, y, r + 0.35, static_all, others):
                 continue
             # Face roughly toward the arena centre: the target is often, not always, in view.

@@ -38,9 +38,13 @@ def _fields() -> tuple[Field, ...]:
         Field("collided", 0, 1, "1 if the last move was blocked by a collision"),
     ]
     rows += [
-        Field(f"free_range_{k}", 0, 1,
-              f"free floor ahead in image sector {k} of {FREE_SECTORS} (left to right) / "
-              f"{FREE_MAX_RANGE_M:g} m, from the own image (perception.freespace)")
+        Field(
+            f"free_range_{k}",
+            0,
+            1,
+            f"free floor ahead in image sector {k} of {FREE_SECTORS} (left to right) / "
+            f"{FREE_MAX_RANGE_M:g} m, from the own image (perception.freespace)",
+        )
         for k in range(FREE_SECTORS)
     ]
     for k in (1, 2):

@@ -58,7 +58,7 @@ def team_candidate_points(boxes: list[np.ndarray], camera_model, poses) -> list[
         points = near + OBJECT_HALF_DEPTH_M * direction / dist
     out, start = [], 0
     for b in boxes:
-        out.append(points[start:start + len(b)])
+        out.append(points[start : start + len(b)])
         start += len(b)
     return out
 
@@ -88,11 +88,15 @@ AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
 # Robot j's teammates 1 and 2 (the other robots in index order) and their observation
 # columns per quantity.
 _MATES = np.array([[m for m in range(NUM_ROBOTS) if m != j] for j in range(NUM_ROBOTS)])
-_MATE_COLUMNS = {q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
-                 for q in ("dx", "dy", "cos_rel_yaw", "sin_rel_yaw", "in_omega")}
+_MATE_COLUMNS = {
+    q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
+    for q in ("dx", "dy", "cos_rel_yaw", "sin_rel_yaw", "in_omega")
+}
 # The observation columns of a box: (visible, cx, cy, w, h), for "box" and "cand".
-_BOX_COLUMNS = {p: tuple(obs_table.INDEX[f"{p}_{q}"] for q in ("visible", "cx", "cy", "w", "h"))
-                for p in ("box", "cand")}
+_BOX_COLUMNS = {
+    p: tuple(obs_table.INDEX[f"{p}_{q}"] for q in ("visible", "cx", "cy", "w", "h"))
+    for p in ("box", "cand")
+}
 
 
 class MultiRobotTrackingEnv(ParallelEnv):
@@ -113,50 +117,79 @@ class MultiRobotTrackingEnv(ParallelEnv):
         "is_parallelizable": True,
     }
 
-    def __init__(self, scenario: str = "hard", render_mode: str | None = None,
-                 config: EnvConfig | None = None, **overrides: Any) -> None:
+    def __init__(
+        self,
+        scenario: str = "hard",
+        render_mode: str | None = None,
+        config: EnvConfig | None = None,
+        **overrides: Any,
+    ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of "
-                             f"{self.metadata['render_modes']}, got {render_mode!r}")
-        self.config = config.replace(**overrides) if config is not None \
+            raise ValueError(
+                f"render_mode must be None or one of "
+                f"{self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.config = (
+            config.replace(**overrides)
+            if config is not None
             else make_config(scenario, **overrides)
+        )
         self.render_mode = render_mode
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
         self.max_cycles = self.config.max_cycles
         self._action_space = {
-            a: gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents}
+            a: gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents
+        }
         self._observation_space = {
             a: gymnasium.spaces.Box(obs_table.LOW, obs_table.HIGH, dtype=np.float32)
-            for a in self.possible_agents}
+            for a in self.possible_agents
+        }
         set_blas_threads(self.config.blas_threads)
         set_opencv_threads(self.config.opencv_threads)
         models = load_models(self.config.model_dir)  # before the world: no leak on error
         # Free floor ahead of each robot, from its own image (observation fields).
         cfg = self.config
         try:
-            self._free_space = [FreeSpace(
-                cfg.image_width, cfg.image_height, cfg.fov_deg, cfg.camera_mount_height_m,
-                cfg.camera_pitch_deg, cfg.camera_mount_forward_m,
-                FreeSpaceConfig(sectors=obs_table.FREE_SECTORS,
-                                max_range_m=obs_table.FREE_MAX_RANGE_M))
-                for _ in range(NUM_ROBOTS)]
+            self._free_space = [
+                FreeSpace(
+                    cfg.image_width,
+                    cfg.image_height,
+                    cfg.fov_deg,
+                    cfg.camera_mount_height_m,
+                    cfg.camera_pitch_deg,
+                    cfg.camera_mount_forward_m,
+                    FreeSpaceConfig(
+                        sectors=obs_table.FREE_SECTORS, max_range_m=obs_table.FREE_MAX_RANGE_M
+                    ),
+                )
+                for _ in range(NUM_ROBOTS)
+            ]
         except ValueError as error:
-            raise ValueError(f"camera_pitch_deg={cfg.camera_pitch_deg} with "
-                             f"fov_deg={cfg.fov_deg}: {error}") from None
+            raise ValueError(
+                f"camera_pitch_deg={cfg.camera_pitch_deg} with fov_deg={cfg.fov_deg}: {error}"
+            ) from None
         self._world = World(self.config)
         reanchor = REANCHOR_IOU if cfg.reanchor_tracker else None
-        self._perception = [RobotPerception(models, reanchor_iou=reanchor)
-                            for _ in range(NUM_ROBOTS)]
-        self._fusion = TeamFusion(FusionConfig(
-            mode=cfg.fusion_mode, sigma=cfg.sigma, association_radius_m=cfg.association_radius_m,
-            gate_radius_m=cfg.gate_radius_m, num_robots=NUM_ROBOTS, num_features=2,
-            research_on_loss=cfg.research_on_loss))
+        self._perception = [
+            RobotPerception(models, reanchor_iou=reanchor) for _ in range(NUM_ROBOTS)
+        ]
+        self._fusion = TeamFusion(
+            FusionConfig(
+                mode=cfg.fusion_mode,
+                sigma=cfg.sigma,
+                association_radius_m=cfg.association_radius_m,
+                gate_radius_m=cfg.gate_radius_m,
+                num_robots=NUM_ROBOTS,
+                num_features=2,
+                research_on_loss=cfg.research_on_loss,
+            )
+        )
         self._free_ranges = np.zeros((NUM_ROBOTS, obs_table.FREE_SECTORS))
         self._measurements: list[FrameMeasurement] = []
         self._stage_seconds = dict.fromkeys(
-            ("render", "perception", "free_space", "fusion", "tracker_control",
-             "ground_truth"), 0.0)
+            ("render", "perception", "free_space", "fusion", "tracker_control", "ground_truth"), 0.0
+        )
         self._fused: FusionOutput | None = None
         self._np_random: np.random.Generator | None = None
         self._layout: Layout | None = None
@@ -166,8 +199,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._cycle = 0
         self._needs_reset = True
         n_objects = self._state_object_count()
-        self._state_space = gymnasium.spaces.Box(-np.inf, np.inf, (4 * (NUM_ROBOTS + n_objects),),
-                                                 np.float32)
+        self._state_space = gymnasium.spaces.Box(
+            -np.inf, np.inf, (4 * (NUM_ROBOTS + n_objects),), np.float32
+        )
 
     # ------------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
@@ -192,8 +226,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
         return 1 + c.num_lookalikes + c.num_boxes + c.num_pillars + c.num_wall_segments
 
     # ------------------------------------------------------------------------- reset
-    def reset(self, seed: int | None = None, options: dict | None = None
-              ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
         if self.config.layout == "paper":
@@ -227,32 +262,41 @@ class MultiRobotTrackingEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset() first")
         if not isinstance(actions, Mapping):
-            raise TypeError(f"actions must be a dict {{agent: action}}, got "
-                            f"{type(actions).__name__}")
+            raise TypeError(
+                f"actions must be a dict {{agent: action}}, got {type(actions).__name__}"
+            )
         missing = [a for a in self.agents if a not in actions]
         extra = [a for a in actions if a not in self.agents]
         if missing or extra:
-            raise ValueError(f"actions must have exactly the keys {self.agents}; "
-                             f"missing {missing}, unexpected {extra}")
+            raise ValueError(
+                f"actions must have exactly the keys {self.agents}; "
+                f"missing {missing}, unexpected {extra}"
+            )
         out = np.zeros((NUM_ROBOTS, 2))
         for j, agent in enumerate(self.possible_agents):
             a = actions[agent]
             if isinstance(a, (str, bytes)) or a is None:
-                raise TypeError(f"action of {agent} must be a numeric array of shape (2,), "
-                                f"got {type(a).__name__}")
+                raise TypeError(
+                    f"action of {agent} must be a numeric array of shape (2,), "
+                    f"got {type(a).__name__}"
+                )
             arr = np.asarray(a)
             if arr.dtype.kind not in "fiu":
-                raise TypeError(f"action of {agent} must be numeric (float or int), got dtype "
-                                f"{arr.dtype}")
+                raise TypeError(
+                    f"action of {agent} must be numeric (float or int), got dtype {arr.dtype}"
+                )
             if arr.shape != (2,):
-                raise ValueError(f"action of {agent} must have shape (2,) (forward speed, turn "
-                                 f"rate), got shape {arr.shape}")
+                raise ValueError(
+                    f"action of {agent} must have shape (2,) (forward speed, turn "
+                    f"rate), got shape {arr.shape}"
+                )
             out[j] = arr  # (as float64)
         finite = np.isfinite(out)
         if not finite.all():
             j = int(np.flatnonzero(~finite.all(axis=1))[0])
-            raise ValueError(f"action of {self.possible_agents[j]} must be finite, got "
-                             f"{out[j].tolist()}")
+            raise ValueError(
+                f"action of {self.possible_agents[j]} must be finite, got {out[j].tolist()}"
+            )
         return np.clip(out, -1.0, 1.0, out=out)
 
     def step(self, actions: dict[str, np.ndarray]):
@@ -285,11 +329,15 @@ class MultiRobotTrackingEnv(ParallelEnv):
         for j, frame in enumerate(self._frames):
             self._free_ranges[j] = self._free_space[j](frame.rgb)
         t2b = perf_counter()
-        grounds = team_candidate_points([m.boxes for m in self._measurements],
-                                        world.camera.model, [f.pose for f in self._frames])
+        grounds = team_candidate_points(
+            [m.boxes for m in self._measurements],
+            world.camera.model,
+            [f.pose for f in self._frames],
+        )
         robot_measurements = [
             RobotMeasurement(m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence)
-            for m, ground in zip(self._measurements, grounds, strict=True)]
+            for m, ground in zip(self._measurements, grounds, strict=True)
+        ]
         self._fused = out = self._fusion.step(robot_measurements)
         t3 = perf_counter()
         # Trackers follow Algorithm 1: start on the decided region, stop when leaving Omega.
@@ -310,8 +358,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
         stages["tracker_control"] += t4 - t3
         stages["ground_truth"] += perf_counter() - t4
         tx, ty, _ = world.object_poses[0]
-        self._on_target = bool(out.decision and out.estimate_xy is not None and np.hypot(
-            out.estimate_xy[0] - tx, out.estimate_xy[1] - ty) <= ON_TARGET_RADIUS_M)
+        self._on_target = bool(
+            out.decision
+            and out.estimate_xy is not None
+            and np.hypot(out.estimate_xy[0] - tx, out.estimate_xy[1] - ty) <= ON_TARGET_RADIUS_M
+        )
 
     def _reward_components(self) -> tuple[dict[str, float], np.ndarray]:
         """The team reward's components (documented in the README) and each robot's own
@@ -338,8 +389,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
         lock_penalty = cfg.false_lock_penalty if false_lock else 0.0
         own_terms = out.vote_terms / 3.0 if self._on_target else np.zeros(NUM_ROBOTS)
         if cfg.reward_mode == "contribution":
-            own = (own_terms - lock_penalty / NUM_ROBOTS
-                   - cfg.collision_penalty * self._collided.astype(np.float64))
+            own = (
+                own_terms
+                - lock_penalty / NUM_ROBOTS
+                - cfg.collision_penalty * self._collided.astype(np.float64)
+            )
             total = float(own.sum())
         else:
             if cfg.reward_mode == "visibility":
@@ -347,11 +401,16 @@ class MultiRobotTrackingEnv(ParallelEnv):
             else:
                 total = confidence - lock_penalty - penalty
             own = np.full(NUM_ROBOTS, total)
-        return {"visibility": visibility, "confidence": confidence,
-                "contribution": float(own_terms.sum()),
-                "false_lock": float(false_lock), "false_lock_penalty": -lock_penalty,
-                "collisions": float(collisions), "collision_penalty": -penalty,
-                "total": total}, own
+        return {
+            "visibility": visibility,
+            "confidence": confidence,
+            "contribution": float(own_terms.sum()),
+            "false_lock": float(false_lock),
+            "false_lock_penalty": -lock_penalty,
+            "collisions": float(collisions),
+            "collision_penalty": -penalty,
+            "total": total,
+        }, own
 
     def _observations(self) -> dict[str, np.ndarray]:
         """Every robot's observation row (fields in ``envs.observations``), all robots at
@@ -383,8 +442,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
         np.clip(v, obs_table.LOW, obs_table.HIGH, out=v)
         return {agent: v[j] for j, agent in enumerate(self.possible_agents)}
 
-    def _fusion_fields(self, v: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray,
-                       diag: float) -> None:
+    def _fusion_fields(
+        self, v: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, diag: float
+    ) -> None:
         """Fill the perception/fusion part of the observation rows (no ground truth)."""
         ix = obs_table.INDEX
         out = self._fused
@@ -439,14 +499,17 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """The whole fusion state of the current step (what ``info["fusion"]`` holds)."""
         out = self._fused
         return {
-            "V": float(out.V), "flag": int(out.flag), "decision": bool(out.decision),
+            "V": float(out.V),
+            "flag": int(out.flag),
+            "decision": bool(out.decision),
             "omega": tuple(bool(o) for o in out.omega),
             "voting_weights": tuple(float(w) for w in out.voting_weights),
             "feature_weights": tuple(tuple(float(v) for v in row) for row in out.feature_weights),
             "fused_scores": tuple(float(d) for d in out.fused_scores),
             "vote_terms": tuple(float(t) for t in out.vote_terms),
-            "estimate_xy": None if out.estimate_xy is None else
-            (float(out.estimate_xy[0]), float(out.estimate_xy[1])),
+            "estimate_xy": None
+            if out.estimate_xy is None
+            else (float(out.estimate_xy[0]), float(out.estimate_xy[1])),
             "tracking_confidences": tuple(m.tracking_confidence for m in self._measurements),
             "boxes": tuple(self.decided_box(j) for j in range(NUM_ROBOTS)),
             "num_candidates": tuple(len(m.boxes) for m in self._measurements),
@@ -479,19 +542,23 @@ class MultiRobotTrackingEnv(ParallelEnv):
     def _infos(self, components: dict[str, float], own: np.ndarray) -> dict[str, dict]:
         fusion = self.fusion_state()
         return {
-            agent: {"ground_truth": self.ground_truth(j),
-                    "fusion": fusion,
-                    "reward_components": {**components, "own": float(own[j])},
-                    "collided": bool(self._collided[j]),
-                    "cycle": self._cycle}
+            agent: {
+                "ground_truth": self.ground_truth(j),
+                "fusion": fusion,
+                "reward_components": {**components, "own": float(own[j])},
+                "collided": bool(self._collided[j]),
+                "cycle": self._cycle,
+            }
             for j, agent in enumerate(self.possible_agents)
         }
 
     # ------------------------------------------------------------------ render/state
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
-            gymnasium.logger.warn("render() called with render_mode=None; pass "
-                                  "render_mode='rgb_array' to the constructor")
+            gymnasium.logger.warn(
+                "render() called with render_mode=None; pass "
+                "render_mode='rgb_array' to the constructor"
+            )
             return None
         if self._needs_reset:
             raise RuntimeError("render() called before reset()")
@@ -503,14 +570,21 @@ class MultiRobotTrackingEnv(ParallelEnv):
             if decided is not None:
                 boxes.append((decided, (40, 220, 40) if out.omega[j] else (255, 150, 0)))
             lam = out.feature_weights[j]
-            overlays.append({"boxes": boxes, "lines": [
-                f"{'in Omega' if out.omega[j] else 'out'}  w={out.voting_weights[j]:.2f}"
-                f"  T={m.tracking_confidence:.2f}",
-                f"lambda hog={lam[0]:.2f} hs={lam[1]:.2f}  d={out.fused_scores[j]:+.2f}"]})
+            overlays.append(
+                {
+                    "boxes": boxes,
+                    "lines": [
+                        f"{'in Omega' if out.omega[j] else 'out'}  w={out.voting_weights[j]:.2f}"
+                        f"  T={m.tracking_confidence:.2f}",
+                        f"lambda hog={lam[0]:.2f} hs={lam[1]:.2f}  d={out.fused_scores[j]:+.2f}",
+                    ],
+                }
+            )
         header = f"t={self._cycle}  V={out.V:.2f}  flag={out.flag}"
         estimate = None if out.estimate_xy is None else tuple(out.estimate_xy)
-        return render_mosaic(self.config, self._layout, self._world, self._frames, overlays,
-                             header, estimate)
+        return render_mosaic(
+            self.config, self._layout, self._world, self._frames, overlays, header, estimate
+        )
 
     def state(self) -> np.ndarray:
         """Global state (ground truth, for centralised critics): robot poses, then every
@@ -518,8 +592,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
         if self._needs_reset:
             raise RuntimeError("state() called before reset()")
         poses = np.vstack([self._world.robot_poses, self._world.object_poses])
-        return np.column_stack([poses[:, 0], poses[:, 1], np.cos(poses[:, 2]),
-                                np.sin(poses[:, 2])]).astype(np.float32).ravel()
+        return (
+            np.column_stack([poses[:, 0], poses[:, 1], np.cos(poses[:, 2]), np.sin(poses[:, 2])])
+            .astype(np.float32)
+            .ravel()
+        )
 
     def stage_seconds(self) -> dict[str, float]:
         """Seconds spent per stage of the step since the env was created: ``render``,

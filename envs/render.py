@@ -24,8 +24,14 @@ def _to_px(cfg: EnvConfig, w: int, h: int, x: float, y: float) -> tuple[int, int
     return int(round(u)), int(round(v))
 
 
-def top_down_map(cfg: EnvConfig, layout: Layout, world: Any, w: int, h: int,
-                 estimate_xy: tuple[float, float] | None = None) -> np.ndarray:
+def top_down_map(
+    cfg: EnvConfig,
+    layout: Layout,
+    world: Any,
+    w: int,
+    h: int,
+    estimate_xy: tuple[float, float] | None = None,
+) -> np.ndarray:
     """A map (h, w, 3) RGB: occluders grey, look-alikes in their colour, target ringed
     white, robots with their field of view, the shared estimate as a yellow cross."""
     img = np.full((h, w, 3), 235, dtype=np.uint8)
@@ -63,41 +69,64 @@ def top_down_map(cfg: EnvConfig, layout: Layout, world: Any, w: int, h: int,
     return img
 
 
-def camera_panel(rgb: np.ndarray, label: str, colour_rgb: tuple[int, int, int],
-                 boxes: Sequence[tuple[tuple[float, float, float, float], tuple[int, int, int]]]
-                 = (), lines: Sequence[str] = ()) -> np.ndarray:
+def camera_panel(
+    rgb: np.ndarray,
+    label: str,
+    colour_rgb: tuple[int, int, int],
+    boxes: Sequence[tuple[tuple[float, float, float, float], tuple[int, int, int]]] = (),
+    lines: Sequence[str] = (),
+) -> np.ndarray:
     """A camera image scaled up, with boxes (x, y, w, h) in camera pixels and text lines."""
-    img = cv2.resize(rgb, (rgb.shape[1] * SCALE, rgb.shape[0] * SCALE),
-                     interpolation=cv2.INTER_NEAREST)
+    img = cv2.resize(
+        rgb, (rgb.shape[1] * SCALE, rgb.shape[0] * SCALE), interpolation=cv2.INTER_NEAREST
+    )
     for (x, y, bw, bh), c in boxes:
-        cv2.rectangle(img, (int(x * SCALE), int(y * SCALE)),
-                      (int((x + bw) * SCALE), int((y + bh) * SCALE)), c, 2)
+        cv2.rectangle(
+            img,
+            (int(x * SCALE), int(y * SCALE)),
+            (int((x + bw) * SCALE), int((y + bh) * SCALE)),
+            c,
+            2,
+        )
     cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.42, colour_rgb, 1, cv2.LINE_AA)
     h = img.shape[0]
     for k, text in enumerate(lines):
         org = (4, h - 8 - 14 * (len(lines) - 1 - k))
         # Outlined text stays readable on sky, floor and objects alike.
         cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.36, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.36, (255, 255, 255), 1,
-                    cv2.LINE_AA)
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.36, (255, 255, 255), 1, cv2.LINE_AA)
     return img
 
 
-def render_mosaic(cfg: EnvConfig, layout: Layout, world: Any, frames: Sequence[Any],
-                  overlays: Sequence[dict] | None = None, header: str = "",
-                  estimate_xy: tuple[float, float] | None = None) -> np.ndarray:
+def render_mosaic(
+    cfg: EnvConfig,
+    layout: Layout,
+    world: Any,
+    frames: Sequence[Any],
+    overlays: Sequence[dict] | None = None,
+    header: str = "",
+    estimate_xy: tuple[float, float] | None = None,
+) -> np.ndarray:
     """2x2 mosaic: robot_0 | robot_1 / robot_2 | map. ``overlays[j]`` may hold ``boxes`` and
     ``lines`` for camera j."""
     panels = []
     for j, frame in enumerate(frames):
         ov = overlays[j] if overlays else {}
-        panels.append(camera_panel(frame.rgb, f"robot_{j}", ROBOT_BGR[j][::-1],
-                                   ov.get("boxes", ()), ov.get("lines", ())))
+        panels.append(
+            camera_panel(
+                frame.rgb,
+                f"robot_{j}",
+                ROBOT_BGR[j][::-1],
+                ov.get("boxes", ()),
+                ov.get("lines", ()),
+            )
+        )
     ph, pw = panels[0].shape[:2]
     map_img = top_down_map(cfg, layout, world, pw, ph, estimate_xy)
     if header:
-        cv2.putText(map_img, header, (4, ph - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1,
-                    cv2.LINE_AA)
+        cv2.putText(
+            map_img, header, (4, ph - 6), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA
+        )
     top = np.hstack([panels[0], panels[1]])
     bottom = np.hstack([panels[2], map_img])
     return np.ascontiguousarray(np.vstack([top, bottom]))

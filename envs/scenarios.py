@@ -23,8 +23,7 @@ from envs.layout import (
     _object_shape,
 )
 
-_LOOKALIKES = dict(num_shape_twins=3, num_colour_twins=3, num_near_twins=2,
-                   num_moving_lookalikes=3)
+_LOOKALIKES = dict(num_shape_twins=3, num_colour_twins=3, num_near_twins=2, num_moving_lookalikes=3)
 _OCCLUDERS = dict(num_boxes=3, num_pillars=3, num_wall_segments=2)
 
 PRESETS: dict[str, EnvConfig] = {
@@ -73,19 +72,76 @@ def paper_layout(cfg: EnvConfig) -> Layout:
     path = _paper_target_path(cfg)
     tx, ty, tyaw = path.pose(0.0)
     car = _object_shape("target", 0, np.random.default_rng(0))
-    objects = [ObjectSpec("target", "target", "car", cfg.target_colour_rgb, car[1], tx, ty, tyaw,
-                          CAR_RADIUS_M, path, 0.0, cfg.target_speed_mps)]
-    objects.append(ObjectSpec("shape_twin_0", "shape_twin", "car", SHAPE_TWIN_COLOURS[0], car[1],
-                              -1.2, -0.9, 0.4, CAR_RADIUS_M))
-    objects.append(ObjectSpec("near_twin_0", "near_twin", "car",
-                              _hue_shift(cfg.target_colour_rgb, cfg.near_twin_hue_offset_deg),
-                              car[1], 0.9, 1.3, 2.5, CAR_RADIUS_M))
+    objects = [
+        ObjectSpec(
+            "target",
+            "target",
+            "car",
+            cfg.target_colour_rgb,
+            car[1],
+            tx,
+            ty,
+            tyaw,
+            CAR_RADIUS_M,
+            path,
+            0.0,
+            cfg.target_speed_mps,
+        )
+    ]
+    objects.append(
+        ObjectSpec(
+            "shape_twin_0",
+            "shape_twin",
+            "car",
+            SHAPE_TWIN_COLOURS[0],
+            car[1],
+            -1.2,
+            -0.9,
+            0.4,
+            CAR_RADIUS_M,
+        )
+    )
+    objects.append(
+        ObjectSpec(
+            "near_twin_0",
+            "near_twin",
+            "car",
+            _hue_shift(cfg.target_colour_rgb, cfg.near_twin_hue_offset_deg),
+            car[1],
+            0.9,
+            1.3,
+            2.5,
+            CAR_RADIUS_M,
+        )
+    )
     shape, size, radius = _object_shape("colour_twin", 0, np.random.default_rng(0))
-    objects.append(ObjectSpec("colour_twin_0", "colour_twin", shape, cfg.target_colour_rgb, size,
-                              2.6, 0.9, 0.0, radius))
+    objects.append(
+        ObjectSpec(
+            "colour_twin_0",
+            "colour_twin",
+            shape,
+            cfg.target_colour_rgb,
+            size,
+            2.6,
+            0.9,
+            0.0,
+            radius,
+        )
+    )
     cx, cy, hx, hy, yaw = PAPER_WALL
-    objects.append(ObjectSpec("wall_segment_0", "wall_segment", "box", (0.45, 0.38, 0.3),
-                              (hx, hy, 0.3), cx, cy, yaw, hx))
+    objects.append(
+        ObjectSpec(
+            "wall_segment_0",
+            "wall_segment",
+            "box",
+            (0.45, 0.38, 0.3),
+            (hx, hy, 0.3),
+            cx,
+            cy,
+            yaw,
+            hx,
+        )
+    )
     script = paper_script(cfg, path)
     return Layout(tuple(objects), PAPER_ROBOT_STARTS, PAPER_LIGHTS, script)
 
@@ -112,8 +168,9 @@ def paper_script(cfg: EnvConfig, path: Path | None = None) -> np.ndarray:
             else:
                 turn = float(np.clip(0.8 * err / max_turn, -1.0, 1.0))
             actions[t, j] = (speeds[j], turn)
-            poses[j] = unicycle_step(x, y, yaw, speeds[j] * cfg.max_speed_mps,
-                                     turn * cfg.max_turn_rate_radps, cfg.dt_s)
+            poses[j] = unicycle_step(
+                x, y, yaw, speeds[j] * cfg.max_speed_mps, turn * cfg.max_turn_rate_radps, cfg.dt_s
+            )
     return actions
 
 

@@ -34,11 +34,19 @@ NUM_ROBOTS = 3
 
 # Sample points inside the target car (its own frame), for the visible fraction.
 _xs, _ys, _zs = np.meshgrid([-0.8, -0.3, 0.3, 0.8], [-0.6, 0.6], [0.45, 0.85], indexing="ij")
-TARGET_SAMPLE_POINTS = np.vstack([
-    np.stack([_xs.ravel() * CAR_HALF_LENGTH_M, _ys.ravel() * CAR_HALF_WIDTH_M,
-              _zs.ravel() * CAR_BODY_TOP_M], axis=1),
-    [[-0.04, 0.0, 0.5 * (CAR_BODY_TOP_M + CAR_CABIN_TOP_M)]],
-])
+TARGET_SAMPLE_POINTS = np.vstack(
+    [
+        np.stack(
+            [
+                _xs.ravel() * CAR_HALF_LENGTH_M,
+                _ys.ravel() * CAR_HALF_WIDTH_M,
+                _zs.ravel() * CAR_BODY_TOP_M,
+            ],
+            axis=1,
+        ),
+        [[-0.04, 0.0, 0.5 * (CAR_BODY_TOP_M + CAR_CABIN_TOP_M)]],
+    ]
+)
 
 
 @dataclass(frozen=True)
@@ -80,12 +88,18 @@ class World:
         hx, hy = cfg.arena_x_m / 2, cfg.arena_y_m / 2
         make_box(c, (hx + 0.2, hy + 0.2, 0.01), (0.0, 0.0, -0.01), FLOOR_RGB)
         for cx, cy, half_x, half_y, yaw in arena_walls(cfg):
-            make_box(c, (half_x, half_y, cfg.wall_height_m / 2), (cx, cy, cfg.wall_height_m / 2),
-                     WALL_RGB, yaw)
+            make_box(
+                c,
+                (half_x, half_y, cfg.wall_height_m / 2),
+                (cx, cy, cfg.wall_height_m / 2),
+                WALL_RGB,
+                yaw,
+            )
         self.layout = layout
         self.body_ids = [make_object(c, o) for o in layout.objects]
-        self.object_names = {bid: o.name
-                             for bid, o in zip(self.body_ids, layout.objects, strict=True)}
+        self.object_names = {
+            bid: o.name for bid, o in zip(self.body_ids, layout.objects, strict=True)
+        }
         self.robot_ids = [make_robot(c, cfg.robot_radius_m, *s) for s in layout.robot_starts]
         self.robot_poses = np.array(layout.robot_starts, dtype=np.float64)
         self.object_poses = np.array([(o.x, o.y, o.yaw) for o in layout.objects])
@@ -124,8 +138,9 @@ class World:
             w = float(commands[j, 1]) * cfg.max_turn_rate_radps
             nx, ny, nyaw = unicycle_step(x, y, yaw, v, w, cfg.dt_s)
             others = np.vstack([objects, self.robot_circles(skip=j)])
-            if (nx, ny) != (x, y) and circle_collides(nx, ny, cfg.robot_radius_m, self.static,
-                                                      others):
+            if (nx, ny) != (x, y) and circle_collides(
+                nx, ny, cfg.robot_radius_m, self.static, others
+            ):
                 nx, ny = x, y
                 collided[j] = True
             self.set_robot_pose(j, nx, ny, nyaw)
@@ -135,8 +150,11 @@ class World:
         """Place robot ``j`` directly (no collision check; for data generation and tests)."""
         self.robot_poses[j] = (x, y, yaw)
         p.resetBasePositionAndOrientation(
-            self.robot_ids[j], (x, y, 0.0), p.getQuaternionFromEuler((0, 0, yaw)),
-            physicsClientId=self.client)
+            self.robot_ids[j],
+            (x, y, 0.0),
+            p.getQuaternionFromEuler((0, 0, yaw)),
+            physicsClientId=self.client,
+        )
 
     def advance_objects(self) -> None:
         """Move the target and the moving look-alikes along their paths.
@@ -154,8 +172,11 @@ class World:
             self.object_arc_m[i] = s
             self.object_poses[i] = (x, y, yaw)
             p.resetBasePositionAndOrientation(
-                self.body_ids[i], (x, y, base_height(o)), p.getQuaternionFromEuler((0, 0, yaw)),
-                physicsClientId=self.client)
+                self.body_ids[i],
+                (x, y, base_height(o)),
+                p.getQuaternionFromEuler((0, 0, yaw)),
+                physicsClientId=self.client,
+            )
 
     # ------------------------------------------------------------------------- sensing
     def camera_pose(self, j: int) -> CameraPose:
@@ -197,9 +218,14 @@ class World:
         pts = self.target_sample_points()
         cfg, camera = self.cfg, self.camera
         uv, depth = project_points_many(pts, camera.model, [f.pose for f in frames])
-        in_view = ((depth > cfg.near_m) & (depth < cfg.far_m) & (uv[..., 0] >= 0)
-                   & (uv[..., 0] < camera.width) & (uv[..., 1] >= 0)
-                   & (uv[..., 1] < camera.height))
+        in_view = (
+            (depth > cfg.near_m)
+            & (depth < cfg.far_m)
+            & (uv[..., 0] >= 0)
+            & (uv[..., 0] < camera.width)
+            & (uv[..., 1] >= 0)
+            & (uv[..., 1] < camera.height)
+        )
         visible = np.zeros(len(frames))
         target_id = self.body_ids[0]
         for k in np.flatnonzero(in_view.any(axis=1)).tolist():

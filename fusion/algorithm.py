@@ -448,7 +448,7 @@ class TeamFusion:
         candidate_scores = batch.fused(self._lam)
         priorities = []
         for m, start in zip(items, batch.offsets.tolist(), strict=True):
-            priority = candidate_scores[start:start + m.num_candidates].copy()
+            priority = candidate_scores[start : start + m.num_candidates].copy()
             if m.tracked_index is not None:
                 priority[m.tracked_index] = np.inf
             priorities.append(priority)
@@ -506,8 +506,12 @@ class TeamFusion:
         # Algorithm 1, lines 4-15.
         cfg = self._config
         self.reset()
-        sees = np.array([any(math.isfinite(x) and math.isfinite(y) for x, y in m.ground_xy.tolist())
-                         for m in items])
+        sees = np.array(
+            [
+                any(math.isfinite(x) and math.isfinite(y) for x, y in m.ground_xy.tolist())
+                for m in items
+            ]
+        )
         omega = self._allowed & sees
         self._omega = omega.copy()
         scores, present = self._region_scores(batch, regions, self._lam)
@@ -527,7 +531,13 @@ class TeamFusion:
         self._estimate = self._estimate_from(items, regions, best, trackers)
         terms = self._w * voters[best] * scores[best]
         return self._output(
-            items, regions, votes, best, votes[best], scores[best] * present[best], trackers,
+            items,
+            regions,
+            votes,
+            best,
+            votes[best],
+            scores[best] * present[best],
+            trackers,
             terms,
         )
 

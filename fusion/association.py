@@ -353,9 +353,7 @@ def boxes_to_ground_many(
     bases = np.stack([pose.basis for pose in poses])[rows]  # (N, 3, 3): right, up, forward
     eyes = np.stack([pose.eye for pose in poses])[rows]
     pixels = _bottom_centres(np.concatenate(arrays))
-    points = _rays_to_ground(
-        pixels, model, bases[:, 0], bases[:, 1], bases[:, 2], eyes, ground_z
-    )
+    points = _rays_to_ground(pixels, model, bases[:, 0], bases[:, 1], bases[:, 2], eyes, ground_z)
     return points, eyes
 
 

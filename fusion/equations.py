@@ -189,7 +189,9 @@ def update_feature_weights(
     return _update_finite_feature_weights(
         _float_array(feature_scores, "feature_scores", finite=True),
         _float_array(fused_score, "fused_score", finite=True),
-        _float_array(previous_weights, "previous_weights", finite=True), eps)
+        _float_array(previous_weights, "previous_weights", finite=True),
+        eps,
+    )
 
 
 def _update_finite_feature_weights(
@@ -202,4 +204,5 @@ def _update_finite_feature_weights(
     defined = np.abs(fused) >= eps
     ratio = np.divide(scores, fused, out=np.zeros_like(scores), where=defined)
     return np.where(defined, _log_odds_weight(ratio, MAX_FEATURE_RATIO), previous).astype(
-        np.float64)
+        np.float64
+    )

@@ -11,8 +11,15 @@ import math
 import numpy as np
 
 
-def check_number(name: str, value: object, low: float, high: float, *,
-                 low_open: bool = False, integer: bool = False) -> None:
+def check_number(
+    name: str,
+    value: object,
+    low: float,
+    high: float,
+    *,
+    low_open: bool = False,
+    integer: bool = False,
+) -> None:
     """Raise ``ValueError`` naming ``name``, the range and ``value`` unless ``value`` is a
     finite number (an integer if ``integer``; numpy scalars count, booleans do not) in
     ``[low, high]``, or ``(low, high]`` if ``low_open``."""

@@ -111,20 +111,29 @@ class LinearScoreModel:
 
     def __post_init__(self) -> None:
         cap = self.margin_cap
-        if isinstance(cap, bool) or not isinstance(cap, (int, float, np.floating)) \
-                or math.isnan(cap) or cap == -math.inf:
+        if (
+            isinstance(cap, bool)
+            or not isinstance(cap, (int, float, np.floating))
+            or math.isnan(cap)
+            or cap == -math.inf
+        ):
             raise ValueError(f"margin_cap must be a real number or +inf, got {cap!r}")
         object.__setattr__(self, "margin_cap", float(cap))
         if self.landmarks is not None:
             marks = np.array(self.landmarks, dtype=np.float32)
-            if marks.ndim != 2 or marks.shape[0] != np.asarray(self.weights).size \
-                    or not np.isfinite(marks).all():
+            if (
+                marks.ndim != 2
+                or marks.shape[0] != np.asarray(self.weights).size
+                or not np.isfinite(marks).all()
+            ):
                 raise ValueError(
                     f"landmarks must be a finite (M, D) array with M = len(weights) = "
-                    f"{np.asarray(self.weights).size}, got shape {marks.shape}")
+                    f"{np.asarray(self.weights).size}, got shape {marks.shape}"
+                )
             if isinstance(self.gamma, bool) or not (math.isfinite(self.gamma) and self.gamma > 0):
-                raise ValueError(f"gamma must be a finite number > 0 with landmarks, "
-                                 f"got {self.gamma!r}")
+                raise ValueError(
+                    f"gamma must be a finite number > 0 with landmarks, got {self.gamma!r}"
+                )
             marks.setflags(write=False)
             object.__setattr__(self, "landmarks", marks)
             # Converted once, in both precisions (see ``margin``).
@@ -268,8 +277,7 @@ class LinearScoreModel:
             "dim": np.array(self.dim, dtype=np.int64),
             "param_names": np.array(names, dtype=f"<U{_NAME_LEN}"),
             "param_values": np.array([self.feature_params[n] for n in names], dtype=np.float64),
-            "landmarks": np.zeros((0, 0), np.float32) if self.landmarks is None
-            else self.landmarks,
+            "landmarks": np.zeros((0, 0), np.float32) if self.landmarks is None else self.landmarks,
             "gamma": np.array(self.gamma, dtype=np.float64),
             "margin_cap": np.array(self.margin_cap, dtype=np.float64),
         }
@@ -355,14 +363,18 @@ class LinearScoreModel:
         stored_dim = _scalar(raw, "dim", "iu")
         landmarks = raw["landmarks"]
         if landmarks.dtype.kind != "f" or landmarks.ndim != 2:
-            raise ValueError(f"key 'landmarks' must be a 2-D float array, got dtype "
-                             f"{landmarks.dtype} and shape {landmarks.shape}")
+            raise ValueError(
+                f"key 'landmarks' must be a 2-D float array, got dtype "
+                f"{landmarks.dtype} and shape {landmarks.shape}"
+            )
         gamma = float(_scalar(raw, "gamma", "f"))
         kernel = landmarks.size > 0
         if kernel:
             if landmarks.shape != (weights.size, stored_dim) or not np.isfinite(landmarks).all():
-                raise ValueError(f"key 'landmarks' must be finite with shape ({weights.size}, "
-                                 f"{stored_dim}), got shape {landmarks.shape}")
+                raise ValueError(
+                    f"key 'landmarks' must be finite with shape ({weights.size}, "
+                    f"{stored_dim}), got shape {landmarks.shape}"
+                )
             if not (math.isfinite(gamma) and gamma > 0):
                 raise ValueError(f"key 'gamma' is {gamma}, expected a finite number > 0")
         elif stored_dim != weights.size:
@@ -376,8 +388,11 @@ class LinearScoreModel:
                     f"key 'dim' is {stored_dim}, expected {expected} for feature {name!r}"
                 )
 
-        margin_cap = float(_scalar(raw, "margin_cap", "f")) if "margin_cap" in raw \
+        margin_cap = (
+            float(_scalar(raw, "margin_cap", "f"))
+            if "margin_cap" in raw
             else _OPTIONAL_KEYS["margin_cap"]
+        )
         if math.isnan(margin_cap) or margin_cap == -math.inf:
             raise ValueError(f"key 'margin_cap' is {margin_cap}, expected a number or +inf")
         scalars = {}
@@ -658,7 +673,11 @@ def train_linear_svm(
 
 
 def calibrate(
-    model: LinearScoreModel, x: ArrayLike, y: ArrayLike, *, balanced: bool = True,
+    model: LinearScoreModel,
+    x: ArrayLike,
+    y: ArrayLike,
+    *,
+    balanced: bool = True,
     margin_cap: float | None = None,
 ) -> LinearScoreModel:
     """Refit a model's Platt sigmoid on held-out data ``(x, y)``, keeping its SVM.
@@ -692,8 +711,10 @@ def calibrate(
     y01 = _labels_to_01(y, xa.shape[0])
     counts = np.bincount(y01, minlength=2)
     if counts.min() == 0:
-        raise ValueError(f"y must contain both classes, got {int(counts[0])} negatives and "
-                         f"{int(counts[1])} positives")
+        raise ValueError(
+            f"y must contain both classes, got {int(counts[0])} negatives and "
+            f"{int(counts[1])} positives"
+        )
     cap = model.margin_cap if margin_cap is None else margin_cap
     model = dataclasses.replace(model, margin_cap=cap)  # validates the cap
     a, b = _fit_platt(np.minimum(model.margin(xa), model.margin_cap), y01)
@@ -705,8 +726,7 @@ def calibrate(
 
 
 def fit_linear_svm(
-    x: ArrayLike, y: ArrayLike, *, seed: int, C: float = 0.1, feature: str,
-    max_iter: int = 5000
+    x: ArrayLike, y: ArrayLike, *, seed: int, C: float = 0.1, feature: str, max_iter: int = 5000
 ) -> LinearScoreModel:
     """One ``LinearSVC`` fit (standardisation folded in), with a provisional sigmoid
     (``a = 1, b = 0``) to be replaced by :func:`calibrate` on held-out data."""
@@ -720,13 +740,21 @@ def fit_linear_svm(
         raise ValueError(f"C must be a finite number > 0, got {C!r}")
     weights, bias = _fit_svm(xa, y01, float(C), int(seed), max_iter)
     params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
-    return LinearScoreModel(weights=weights, bias=bias, platt_a=1.0, platt_b=0.0,
-                            feature=feature, feature_params=params)
+    return LinearScoreModel(
+        weights=weights, bias=bias, platt_a=1.0, platt_b=0.0, feature=feature, feature_params=params
+    )
 
 
 def fit_kernel_svm(
-    x: ArrayLike, y: ArrayLike, *, seed: int, C: float = 0.05, feature: str,
-    n_landmarks: int = 300, gamma_scale: float = 2.0, max_iter: int = 5000
+    x: ArrayLike,
+    y: ArrayLike,
+    *,
+    seed: int,
+    C: float = 0.05,
+    feature: str,
+    n_landmarks: int = 300,
+    gamma_scale: float = 2.0,
+    max_iter: int = 5000,
 ) -> LinearScoreModel:
     """A linear SVM on a Nystroem approximation of the RBF kernel (scikit-learn's
     ``Nystroem``), folded into one landmark model: ``margin = K(x, L) @ w + b``.
@@ -744,8 +772,9 @@ def fit_kernel_svm(
 
     xa = np.asarray(x, dtype=np.float64)
     if xa.ndim != 2 or xa.shape[0] < n_landmarks:
-        raise ValueError(f"X must be (N, D) with N >= n_landmarks={n_landmarks}, "
-                         f"got shape {xa.shape}")
+        raise ValueError(
+            f"X must be (N, D) with N >= n_landmarks={n_landmarks}, got shape {xa.shape}"
+        )
     y01 = _labels_to_01(y, xa.shape[0])
     if np.bincount(y01, minlength=2).min() == 0:
         raise ValueError("y must contain both classes")
@@ -763,6 +792,13 @@ def fit_kernel_svm(
     # phi = K(x, L) @ normalization_.T, so phi @ w_phi = K @ (normalization_.T @ w_phi).
     weights = mapper.normalization_.T @ w_phi
     params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
-    return LinearScoreModel(weights=weights, bias=bias, platt_a=1.0, platt_b=0.0,
-                            feature=feature, feature_params=params,
-                            landmarks=mapper.components_.astype(np.float32), gamma=gamma)
+    return LinearScoreModel(
+        weights=weights,
+        bias=bias,
+        platt_a=1.0,
+        platt_b=0.0,
+        feature=feature,
+        feature_params=params,
+        landmarks=mapper.components_.astype(np.float32),
+        gamma=gamma,
+    )

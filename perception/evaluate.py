@@ -55,9 +55,13 @@ def _lerp_light(a, b, t: float):
     from envs.layout import Light
 
     mix = lambda u, v: tuple(float((1 - t) * x + t * y) for x, y in zip(u, v, strict=True))  # noqa: E731
-    return Light(mix(a.direction, b.direction), mix(a.colour, b.colour),
-                 (1 - t) * a.ambient + t * b.ambient, (1 - t) * a.diffuse + t * b.diffuse,
-                 (1 - t) * a.specular + t * b.specular)
+    return Light(
+        mix(a.direction, b.direction),
+        mix(a.colour, b.colour),
+        (1 - t) * a.ambient + t * b.ambient,
+        (1 - t) * a.diffuse + t * b.diffuse,
+        (1 - t) * a.specular + t * b.specular,
+    )
 
 
 def classifier_report(models, scenes: int, views: int, seed: int) -> dict:
@@ -69,14 +73,22 @@ def classifier_report(models, scenes: int, views: int, seed: int) -> dict:
     truth = crops.label == 1
     acc = lambda d, sel: float(np.mean((d[sel] >= 0) == truth[sel]))  # noqa: E731
     every = np.ones(len(truth), dtype=bool)
-    report = {"crops": len(crops), "hog_accuracy": acc(d_hog, every),
-              "hs_accuracy": acc(d_hs, every), "fused_accuracy": acc(d_hog + d_hs, every),
-              "per_kind": {}}
+    report = {
+        "crops": len(crops),
+        "hog_accuracy": acc(d_hog, every),
+        "hs_accuracy": acc(d_hs, every),
+        "fused_accuracy": acc(d_hog + d_hs, every),
+        "per_kind": {},
+    }
     for k, name in enumerate(KINDS):
         sel = crops.kind == k
         if sel.any():
-            report["per_kind"][name] = {"n": int(sel.sum()), "hog": acc(d_hog, sel),
-                                        "hs": acc(d_hs, sel), "fused": acc(d_hog + d_hs, sel)}
+            report["per_kind"][name] = {
+                "n": int(sel.sum()),
+                "hog": acc(d_hog, sel),
+                "hs": acc(d_hs, sel),
+                "fused": acc(d_hog + d_hs, sel),
+            }
     return report
 
 
@@ -95,13 +107,13 @@ def proposal_report(scenes: int, views: int, seed: int) -> dict:
         world = World(cfg)
         hits = total = 0
         for i in range(scenes):
-            world.build(random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + i),
-                                      NUM_ROBOTS))
+            world.build(random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + i), NUM_ROBOTS))
             for _ in range(views):
                 if not place_view(world, rng, 0):
                     continue
-                light = sample_light(cfg, rng) if cfg.light_mode != "fixed" else \
-                    world.layout.lights[0]
+                light = (
+                    sample_light(cfg, rng) if cfg.light_mode != "fixed" else world.layout.lights[0]
+                )
                 pose = world.camera_pose(0)
                 rgb, seg = world.camera.render(world.client, pose, light)
                 box = mask_boxes(seg, [world.body_ids[0]]).get(world.body_ids[0])
@@ -116,24 +128,31 @@ def proposal_report(scenes: int, views: int, seed: int) -> dict:
         per_preset[preset] = {"targets": total, "recall": hits / max(total, 1)}
     n = sum(v["targets"] for v in per_preset.values())
     recall = sum(v["recall"] * v["targets"] for v in per_preset.values()) / max(n, 1)
-    return {"proposal_recall": recall, "proposal_targets": n, "proposal_recall_per_preset":
-            per_preset}
+    return {
+        "proposal_recall": recall,
+        "proposal_targets": n,
+        "proposal_recall_per_preset": per_preset,
+    }
 
 
 def _follow_command(world, standoff_m: float = 1.4) -> np.ndarray:
     """Ground-truth pursuit for robot 0 (evaluation only), others stay."""
     x, y, yaw = world.robot_poses[0]
     tx, ty, _ = world.object_poses[0]
-    err = float(np.arctan2(np.sin(np.arctan2(ty - y, tx - x) - yaw),
-                           np.cos(np.arctan2(ty - y, tx - x) - yaw)))
+    err = float(
+        np.arctan2(
+            np.sin(np.arctan2(ty - y, tx - x) - yaw), np.cos(np.arctan2(ty - y, tx - x) - yaw)
+        )
+    )
     dist = float(np.hypot(tx - x, ty - y))
     commands = np.zeros((3, 2))
     commands[0] = (np.clip(1.2 * (dist - standoff_m), -0.6, 0.8), np.clip(2.0 * err, -1, 1))
     return commands
 
 
-def tracking_report(models, sequences: int, frames: int, seed: int,
-                    reanchor_iou: float | None = None) -> dict:
+def tracking_report(
+    models, sequences: int, frames: int, seed: int, reanchor_iou: float | None = None
+) -> dict:
     """OTB scores of the tracked box of ``RobotPerception`` on rendered sequences (motion,
     occlusion, light change), and the per-frame perception and render times. With
     ``reanchor_iou=None`` the tracked box is the KCF tracker's alone."""
@@ -149,8 +168,9 @@ def tracking_report(models, sequences: int, frames: int, seed: int,
     perception = RobotPerception(models, reanchor_iou=reanchor_iou)
     ious, errors, perc_ms, render_ms = [], [], [], []
     for s in range(sequences):
-        world.build(random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + 500 + s),
-                                  NUM_ROBOTS))
+        world.build(
+            random_layout(cfg, np.random.default_rng(EVAL_SCENE_BASE + 500 + s), NUM_ROBOTS)
+        )
         target = world.body_ids[0]
         started = False
         for _ in range(20):  # a start view where the target is well visible
@@ -158,8 +178,12 @@ def tracking_report(models, sequences: int, frames: int, seed: int,
             pose = world.camera_pose(0)
             rgb, seg = world.camera.render(world.client, pose, world.layout.lights[0])
             box = mask_boxes(seg, [target]).get(target)
-            if (box is not None and box[2] >= 10 and box[3] >= 8
-                    and world.visible_fraction(0, CameraFrame(rgb, seg, pose)) > 0.8):
+            if (
+                box is not None
+                and box[2] >= 10
+                and box[3] >= 8
+                and world.visible_fraction(0, CameraFrame(rgb, seg, pose)) > 0.8
+            ):
                 started = True
                 break
         if not started:
@@ -187,19 +211,30 @@ def tracking_report(models, sequences: int, frames: int, seed: int,
                 continue
             pred = m.boxes[m.tracked_index]
             ious.append(float(box_iou(pred[None, :], np.asarray(gt, dtype=np.float64))[0]))
-            errors.append(float(np.hypot(pred[0] + pred[2] / 2 - gt[0] - gt[2] / 2,
-                                         pred[1] + pred[3] / 2 - gt[1] - gt[3] / 2)))
+            errors.append(
+                float(
+                    np.hypot(
+                        pred[0] + pred[2] / 2 - gt[0] - gt[2] / 2,
+                        pred[1] + pred[3] / 2 - gt[1] - gt[3] / 2,
+                    )
+                )
+            )
     world.close()
     auc, precision = otb_scores(np.asarray(ious), np.asarray(errors))
-    return {"kcf_success_auc": auc, "kcf_precision_20px": precision,
-            "kcf_frames": len(ious), "perception_ms_per_frame": float(np.mean(perc_ms)),
-            "render_ms_per_frame": float(np.mean(render_ms)),
-            "perception_to_render_ratio": float(np.mean(perc_ms) / np.mean(render_ms))}
+    return {
+        "kcf_success_auc": auc,
+        "kcf_precision_20px": precision,
+        "kcf_frames": len(ious),
+        "perception_ms_per_frame": float(np.mean(perc_ms)),
+        "render_ms_per_frame": float(np.mean(render_ms)),
+        "perception_to_render_ratio": float(np.mean(perc_ms) / np.mean(render_ms)),
+    }
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m perception.evaluate",
-                                     description="Evaluate perception on held-out scenes.")
+    parser = argparse.ArgumentParser(
+        prog="python -m perception.evaluate", description="Evaluate perception on held-out scenes."
+    )
     parser.add_argument("--json", type=Path, required=True, help="output JSON file")
     parser.add_argument("--scenes", type=int, default=40)
     parser.add_argument("--views", type=int, default=10)
@@ -238,27 +273,47 @@ def main(argv: list[str] | None = None) -> dict:
     # re-anchoring on proposals (its OTB scores as tracked_*, and the timings).
     kcf = tracking_report(models, args.sequences, args.frames, args.seed + 2)
     report.update({k: kcf[k] for k in ("kcf_success_auc", "kcf_precision_20px", "kcf_frames")})
-    env_like = tracking_report(models, args.sequences, args.frames, args.seed + 2,
-                               reanchor_iou=REANCHOR_IOU)
-    report.update({"tracked_success_auc": env_like["kcf_success_auc"],
-                   "tracked_precision_20px": env_like["kcf_precision_20px"]})
-    report.update({k: env_like[k] for k in ("perception_ms_per_frame", "render_ms_per_frame",
-                                            "perception_to_render_ratio")})
+    env_like = tracking_report(
+        models, args.sequences, args.frames, args.seed + 2, reanchor_iou=REANCHOR_IOU
+    )
+    report.update(
+        {
+            "tracked_success_auc": env_like["kcf_success_auc"],
+            "tracked_precision_20px": env_like["kcf_precision_20px"],
+        }
+    )
+    report.update(
+        {
+            k: env_like[k]
+            for k in (
+                "perception_ms_per_frame",
+                "render_ms_per_frame",
+                "perception_to_render_ratio",
+            )
+        }
+    )
     report["eval_seconds"] = time.perf_counter() - t0
     report["eval_scene_base"] = EVAL_SCENE_BASE
     args.json.write_text(json.dumps(report, indent=2))
-    for key in ("hog_accuracy", "hs_accuracy", "fused_accuracy", "proposal_recall",
-                "kcf_success_auc", "kcf_precision_20px", "tracked_success_auc",
-                "tracked_precision_20px", "perception_ms_per_frame",
-                "render_ms_per_frame", "perception_to_render_ratio"):
+    for key in (
+        "hog_accuracy",
+        "hs_accuracy",
+        "fused_accuracy",
+        "proposal_recall",
+        "kcf_success_auc",
+        "kcf_precision_20px",
+        "tracked_success_auc",
+        "tracked_precision_20px",
+        "perception_ms_per_frame",
+        "render_ms_per_frame",
+        "perception_to_render_ratio",
+    ):
         print(f"{key:>28}: {report[key]:.3f}")
     print("per kind (accuracy hog / hs / fused):", file=sys.stderr)
     for name, row in report["per_kind"].items():
-        print(f"{name:>28}: {row['hog']:.3f} / {row['hs']:.3f} / {row['fused']:.3f} "
-              f"(n={row['n']})")
+        print(f"{name:>28}: {row['hog']:.3f} / {row['hs']:.3f} / {row['fused']:.3f} (n={row['n']})")
     return report
 
 
 if __name__ == "__main__":
     main()
-

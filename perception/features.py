@@ -221,8 +221,14 @@ def _crop_bounds(boxes: ArrayLike, width: int, height: int) -> list[tuple[int, i
         raise ValueError(f"boxes must have shape (N, 4) as (x, y, w, h), got shape {arr.shape}")
     rows = arr.tolist()
     for i, (x, y, w, h) in enumerate(rows):
-        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(w)
-                and math.isfinite(h) and w > 0 and h > 0):
+        if not (
+            math.isfinite(x)
+            and math.isfinite(y)
+            and math.isfinite(w)
+            and math.isfinite(h)
+            and w > 0
+            and h > 0
+        ):
             raise ValueError(
                 f"boxes[{i}] = {(x, y, w, h)} is degenerate: "
                 "(x, y, w, h) must be finite with w > 0 and h > 0"
@@ -234,8 +240,7 @@ def _crop_bounds(boxes: ArrayLike, width: int, height: int) -> list[tuple[int, i
         y1 = min(max(math.ceil(y + h), 0), height)
         if x1 <= x0 or y1 <= y0:
             raise ValueError(
-                f"boxes[{i}] = {(x, y, w, h)} has no pixel inside the "
-                f"{width} x {height} image"
+                f"boxes[{i}] = {(x, y, w, h)} has no pixel inside the {width} x {height} image"
             )
         bounds.append((x0, y0, x1, y1))
     return bounds
@@ -252,13 +257,12 @@ def _hog_windows(bounds: list[tuple[int, int, int, int]]) -> list[tuple[int, int
         w, h = float(x1 - x0), float(y1 - y0)
         cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
         ww, hh = max(w, h * aspect), max(h, w / aspect)
-        out.append((round(cx - ww / 2), round(cy - hh / 2), round(cx + ww / 2),
-                    round(cy + hh / 2)))
+        out.append((round(cx - ww / 2), round(cy - hh / 2), round(cx + ww / 2), round(cy + hh / 2)))
     return out
 
 
 def _hog_of_crops(
-    crops: list[tuple[NDArray[np.uint8], list[tuple[int, int, int, int]]]]
+    crops: list[tuple[NDArray[np.uint8], list[tuple[int, int, int, int]]]],
 ) -> NDArray[np.float32]:
     """HOG descriptors of the crops of one or more images, in order, with one ``compute``
     call over one strip of tiles (the descriptors do not depend on the batch)."""
@@ -278,8 +282,11 @@ def _hog_of_crops(
         # Windows may reach past the image: read them from an edge-replicated copy.
         height, width = image.shape[:2]
         pad = max(0, max(max(-x0, -y0, x1 - width, y1 - height) for x0, y0, x1, y1 in windows))
-        source = image if pad == 0 else cv2.copyMakeBorder(image, pad, pad, pad, pad,
-                                                           cv2.BORDER_REPLICATE)
+        source = (
+            image
+            if pad == 0
+            else cv2.copyMakeBorder(image, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+        )
         for x0, y0, x1, y1 in windows:
             cv2.resize(
                 source[y0 + pad : y1 + pad, x0 + pad : x1 + pad],
@@ -289,8 +296,13 @@ def _hog_of_crops(
             )
             # strip rows of one tile are contiguous, so OpenCV writes straight into the strip
             cv2.copyMakeBorder(
-                resized, b, b, b, b, cv2.BORDER_REFLECT_101,
-                dst=strip[i * tile_h : (i + 1) * tile_h]
+                resized,
+                b,
+                b,
+                b,
+                b,
+                cv2.BORDER_REFLECT_101,
+                dst=strip[i * tile_h : (i + 1) * tile_h],
             )
             i += 1
     locations = tuple((b, k * tile_h + b) for k in range(n))
@@ -326,7 +338,8 @@ def floor_colour(
 
 
 def _hs_from_bounds(
-    hsv: NDArray[np.uint8], bounds: list[tuple[int, int, int, int]],
+    hsv: NDArray[np.uint8],
+    bounds: list[tuple[int, int, int, int]],
     image: NDArray[np.uint8] | None = None,
 ) -> NDArray[np.float32]:
     """H-S histograms of the crops; with the RGB ``image``, its floor-coloured pixels are
@@ -347,12 +360,15 @@ def _hs_from_bounds(
     floor = None if image is None else floor_colour(image)
     if floor is not None:
         tol = HS_FLOOR_TOLERANCE
-        on_floor = cv2.inRange(image[uy0:uy1, ux0:ux1], tuple(max(c - tol, 0) for c in floor),
-                               tuple(min(c + tol, 255) for c in floor))
+        on_floor = cv2.inRange(
+            image[uy0:uy1, ux0:ux1],
+            tuple(max(c - tol, 0) for c in floor),
+            tuple(min(c + tol, 255) for c in floor),
+        )
         cv2.subtract(bright, on_floor, dst=bright)  # 255 - 255 = 0: floor pixels left out
     for i, (x0, y0, x1, y1) in enumerate(bounds):
-        crop = shifted[y0 - uy0:y1 - uy0, x0 - ux0:x1 - ux0]
-        mask = bright[y0 - uy0:y1 - uy0, x0 - ux0:x1 - ux0]
+        crop = shifted[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
+        mask = bright[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
         hist = cv2.calcHist([crop], [0, 1], mask, bins, ranges)
         total = float(hist.sum())
         if total <= 0.0:  # every pixel left out: fall back to the whole crop
@@ -449,8 +465,10 @@ def extract_features_many(
     """
     hsvs = [None] * len(images) if hsvs is None else hsvs
     if not len(images) == len(boxes) == len(hsvs):
-        raise ValueError(f"images, boxes and hsvs must have the same length, got "
-                         f"{len(images)}, {len(boxes)} and {len(hsvs)}")
+        raise ValueError(
+            f"images, boxes and hsvs must have the same length, got "
+            f"{len(images)}, {len(boxes)} and {len(hsvs)}"
+        )
     crops, hs_rows = [], []
     for k, (image, image_boxes, hsv) in enumerate(zip(images, boxes, hsvs, strict=True)):
         image = _check_image(image, "image" if len(images) == 1 else f"images[{k}]")

@@ -90,9 +90,16 @@ class FreeSpace:
         ValueError: a bad argument (named), or a camera that sees no floor at all.
     """
 
-    def __init__(self, width: int, height: int, fov_deg: float, mount_height_m: float,
-                 pitch_deg: float, mount_forward_m: float = 0.0,
-                 config: FreeSpaceConfig | None = None) -> None:
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        fov_deg: float,
+        mount_height_m: float,
+        pitch_deg: float,
+        mount_forward_m: float = 0.0,
+        config: FreeSpaceConfig | None = None,
+    ) -> None:
         config = FreeSpaceConfig() if config is None else config
         if not isinstance(config, FreeSpaceConfig):
             raise ValueError(f"config must be a FreeSpaceConfig or None, got {type(config)!r}")
@@ -103,11 +110,14 @@ class FreeSpace:
         check_number("pitch_deg", pitch_deg, -90.0, 90.0)
         check_number("mount_forward_m", mount_forward_m, -100.0, 100.0)
         if config.sectors > width:
-            raise ValueError(f"config.sectors must be at most the image width {width}, "
-                             f"got {config.sectors}")
+            raise ValueError(
+                f"config.sectors must be at most the image width {width}, got {config.sectors}"
+            )
         if config.floor_rows > height:
-            raise ValueError(f"config.floor_rows must be at most the image height {height}, "
-                             f"got {config.floor_rows}")
+            raise ValueError(
+                f"config.floor_rows must be at most the image height {height}, "
+                f"got {config.floor_rows}"
+            )
         self.config = config
         self.width, self.height = width, height
         focal = (height / 2.0) / math.tan(math.radians(fov_deg) / 2.0)
@@ -119,8 +129,10 @@ class FreeSpace:
         descent = math.sin(pitch) + y_down * math.cos(pitch)  # downward slope per unit
         below = descent > 1e-9
         if not below.any():
-            raise ValueError("the camera sees no floor: every image row is at or above the "
-                             f"horizon (pitch_deg={pitch_deg}, fov_deg={fov_deg})")
+            raise ValueError(
+                "the camera sees no floor: every image row is at or above the "
+                f"horizon (pitch_deg={pitch_deg}, fov_deg={fov_deg})"
+            )
         self._top = int(np.argmax(below))  # first image row below the horizon
         rows = slice(self._top, height)
         t = mount_height_m / descent[rows]  # ray length to the floor per unit of forward
@@ -151,11 +163,15 @@ class FreeSpace:
         Raises:
             ValueError: ``image`` is not an ``(height, width, 3)`` uint8 array.
         """
-        if (not isinstance(image, np.ndarray) or image.dtype != np.uint8
-                or image.shape != (self.height, self.width, 3)):
+        if (
+            not isinstance(image, np.ndarray)
+            or image.dtype != np.uint8
+            or image.shape != (self.height, self.width, 3)
+        ):
             raise ValueError(
                 f"image must be a ({self.height}, {self.width}, 3) uint8 RGB array, got "
-                f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}")
+                f"{getattr(image, 'shape', None)} {getattr(image, 'dtype', None)}"
+            )
         cfg = self.config
         # A frame in which one colour covers more than half of the bottom rows votes for it.
         majority = floor_colour(image, cfg.floor_rows)
@@ -164,7 +180,7 @@ class FreeSpace:
         if self._votes:  # the colour most frames agreed on (ties: the earliest)
             rgb = max(self._votes, key=self._votes.__getitem__)
         else:  # no majority yet: the most common colour, if it covers enough
-            bottom = image[self.height - cfg.floor_rows:].reshape(-1, 3).astype(np.int32)
+            bottom = image[self.height - cfg.floor_rows :].reshape(-1, 3).astype(np.int32)
             values, counts = np.unique(bottom @ _PACK, return_counts=True)  # r<<16 | g<<8 | b
             mode = int(np.argmax(counts))
             if counts[mode] < cfg.min_floor_fraction * len(bottom):
@@ -172,8 +188,11 @@ class FreeSpace:
             colour = int(values[mode])
             rgb = ((colour >> 16) & 255, (colour >> 8) & 255, colour & 255)
         tol = cfg.colour_tolerance
-        floor = cv2.inRange(image[self._top:], tuple(max(c - tol, 0) for c in rgb),
-                            tuple(min(c + tol, 255) for c in rgb))
+        floor = cv2.inRange(
+            image[self._top :],
+            tuple(max(c - tol, 0) for c in rgb),
+            tuple(min(c + tol, 255) for c in rgb),
+        )
         obstacle = floor[::-1] == 0  # rows from the bottom up
         first = obstacle.argmax(axis=0)  # the lowest non-floor row of each column
         ranges = self._range_from_bottom.take(first * self.width + self._columns)

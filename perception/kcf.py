@@ -158,8 +158,13 @@ class KCFConfig:
         ):
             check_number(f"KCFConfig.{name}", getattr(self, name), low, high, low_open=low_open)
         check_number("KCFConfig.cell_size", self.cell_size, 1, 8, integer=True)
-        check_number("KCFConfig.template_size", self.template_size,
-                     max(16, 4 * int(self.cell_size)), 256, integer=True)
+        check_number(
+            "KCFConfig.template_size",
+            self.template_size,
+            max(16, 4 * int(self.cell_size)),
+            256,
+            integer=True,
+        )
         check_number("KCFConfig.hog_bins", self.hog_bins, 4, 18, integer=True)
         check_number("KCFConfig.update_interval", self.update_interval, 1, 10, integer=True)
         if (

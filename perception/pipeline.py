@@ -47,16 +47,23 @@ REANCHOR_MARGIN = 0.2
 
 def box_iou(boxes: NDArray[np.float64], box: NDArray[np.float64]) -> NDArray[np.float64]:
     """IoU of each of ``boxes`` (N, 4) with ``box`` (4,), boxes as (x, y, w, h)."""
-    ix = np.clip(np.minimum(boxes[:, 0] + boxes[:, 2], box[0] + box[2])
-                 - np.maximum(boxes[:, 0], box[0]), 0.0, None)
-    iy = np.clip(np.minimum(boxes[:, 1] + boxes[:, 3], box[1] + box[3])
-                 - np.maximum(boxes[:, 1], box[1]), 0.0, None)
+    ix = np.clip(
+        np.minimum(boxes[:, 0] + boxes[:, 2], box[0] + box[2]) - np.maximum(boxes[:, 0], box[0]),
+        0.0,
+        None,
+    )
+    iy = np.clip(
+        np.minimum(boxes[:, 1] + boxes[:, 3], box[1] + box[3]) - np.maximum(boxes[:, 1], box[1]),
+        0.0,
+        None,
+    )
     inter = ix * iy
     return inter / np.maximum(boxes[:, 2] * boxes[:, 3] + box[2] * box[3] - inter, 1e-12)
 
 
-def clip_box(box: NDArray[np.float64], width: int, height: int,
-             min_size_px: float = 2.0) -> NDArray[np.float64] | None:
+def clip_box(
+    box: NDArray[np.float64], width: int, height: int, min_size_px: float = 2.0
+) -> NDArray[np.float64] | None:
     """The part of ``box`` (x, y, w, h) inside the image, or None if under ``min_size_px``."""
     x0, y0 = max(box[0], 0.0), max(box[1], 0.0)
     x1, y1 = min(box[0] + box[2], float(width)), min(box[1] + box[3], float(height))
@@ -92,15 +99,19 @@ class RobotPerception:
         reanchor_margin: float = REANCHOR_MARGIN,
     ) -> None:
         if reanchor_iou is not None and (
-            isinstance(reanchor_iou, bool) or not isinstance(reanchor_iou, (int, float))
+            isinstance(reanchor_iou, bool)
+            or not isinstance(reanchor_iou, (int, float))
             or not 0.0 < reanchor_iou <= 1.0
         ):
-            raise ValueError(f"reanchor_iou must be None or a number in (0, 1], got "
-                             f"{reanchor_iou!r}")
-        if (isinstance(reanchor_margin, bool) or not isinstance(reanchor_margin, (int, float))
-                or not 0.0 <= reanchor_margin <= 4.0):
-            raise ValueError(f"reanchor_margin must be a number in [0, 4], got "
-                             f"{reanchor_margin!r}")
+            raise ValueError(
+                f"reanchor_iou must be None or a number in (0, 1], got {reanchor_iou!r}"
+            )
+        if (
+            isinstance(reanchor_margin, bool)
+            or not isinstance(reanchor_margin, (int, float))
+            or not 0.0 <= reanchor_margin <= 4.0
+        ):
+            raise ValueError(f"reanchor_margin must be a number in [0, 4], got {reanchor_margin!r}")
         self.reanchor_iou = reanchor_iou
         self.reanchor_margin = float(reanchor_margin)
         self._learn_pending = False  # the KCF locate of this frame awaits its learn
@@ -160,8 +171,7 @@ class RobotPerception:
             # KCF update in its two halves: the learning waits when a rival proposal may
             # restart the tracker (``_settle``), which would discard it.
             tbox, confidence, learn_due = self.tracker.locate(image)
-            clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1],
-                               image.shape[0])
+            clipped = clip_box(np.asarray(tbox, dtype=np.float64), image.shape[1], image.shape[0])
             if clipped is not None:
                 # The tracked box stands for its object: drop proposals of the same object,
                 # so that each object gives one candidate per robot.
@@ -170,7 +180,7 @@ class RobotPerception:
                     best = int(np.argmax(overlap))
                     rival = self.reanchor_iou is not None and overlap[best] >= self.reanchor_iou
                     kept = boxes[overlap < DUPLICATE_IOU]
-                    boxes = np.vstack([kept, boxes[best:best + 1]]) if rival else kept
+                    boxes = np.vstack([kept, boxes[best : best + 1]]) if rival else kept
                 boxes = np.vstack([boxes, clipped[None, :]])
                 tracked_index = len(boxes) - 1
             self._learn_pending = learn_due and rival
@@ -216,23 +226,28 @@ def measure_team(
             different models.
     """
     if len(perceptions) != len(images):
-        raise ValueError(f"one image per perception is needed, got {len(perceptions)} "
-                         f"perceptions and {len(images)} images")
+        raise ValueError(
+            f"one image per perception is needed, got {len(perceptions)} "
+            f"perceptions and {len(images)} images"
+        )
     if not perceptions:
         return []
     first = perceptions[0]
     for j, p in enumerate(perceptions):
         if p.hog_model is not first.hog_model or p.hs_model is not first.hs_model:
-            raise ValueError(f"perceptions[{j}] has other models than perceptions[0]; "
-                             "measure_team scores every robot with the same models")
+            raise ValueError(
+                f"perceptions[{j}] has other models than perceptions[0]; "
+                "measure_team scores every robot with the same models"
+            )
     proposed = [p._propose(image) for p, image in zip(perceptions, images, strict=True)]
     boxes = [b for b, _, _, _ in proposed]
     counts = [len(b) for b in boxes]
     scores = _score_boxes(perceptions, images, boxes, [p.proposals.last_hsv for p in perceptions])
     out, start = [], 0
     for p, image, (b, tracked_index, confidence, rival), n in zip(
-            perceptions, images, proposed, counts, strict=True):
-        s = scores[start:start + n]
+        perceptions, images, proposed, counts, strict=True
+    ):
+        s = scores[start : start + n]
         start += n
         if rival:
             b, s = p._settle(image, b, s)

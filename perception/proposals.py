@@ -60,7 +60,8 @@ class ProposalConfig:
             ("sky_level", 0, 256),
             ("hue_bins", 1, 36),
             ("close_px", 1, 15),
-            ("min_area_px", 1, 10_000), ("min_side_px", 2, 64),
+            ("min_area_px", 1, 10_000),
+            ("min_side_px", 2, 64),
             ("max_boxes", 1, 256),
         ):
             check_number(name, getattr(self, name), low, high, integer=True)
@@ -87,7 +88,8 @@ class ProposalExtractor:
         # a rounding margin), no sky pixel is foreground and the sky mask is skipped.
         level = self.config.sky_level
         self._sky_can_pass = level == 0 or (
-            self.config.min_saturation <= 255 * (255 - level) / level + 1)
+            self.config.min_saturation <= 255 * (255 - level) / level + 1
+        )
 
     def __call__(self, image: NDArray[np.uint8]) -> NDArray[np.float64]:
         """Candidate boxes, shape (N, 4), float, as (x, y, w, h) in pixels, largest first.
@@ -124,7 +126,8 @@ class ProposalExtractor:
         inside = (slice(fy, fy + fh), slice(fx, fx + fw))
         # 1 + hue sector where foreground, 0 elsewhere (fg is 0 or 255).
         labels = cv2.bitwise_and(
-            cv2.LUT(cv2.extractChannel(hsv[inside], 0), self._sector_lut), fg[inside])
+            cv2.LUT(cv2.extractChannel(hsv[inside], 0), self._sector_lut), fg[inside]
+        )
         mask = np.zeros((h, w), dtype=np.uint8)
         sector = mask[inside]  # a view: the compares write into the whole-image mask
         pad = cfg.close_px  # the closing never reaches this far past the sector's pixels
@@ -154,8 +157,9 @@ class ProposalExtractor:
         x0s, y0s, sizes = zip(*origins, strict=True)
         arr[:, 0] += np.repeat(x0s, sizes)
         arr[:, 1] += np.repeat(y0s, sizes)
-        arr = arr[(arr[:, 4] >= cfg.min_area_px)
-                  & (np.minimum(arr[:, 2], arr[:, 3]) >= cfg.min_side_px)]
+        arr = arr[
+            (arr[:, 4] >= cfg.min_area_px) & (np.minimum(arr[:, 2], arr[:, 3]) >= cfg.min_side_px)
+        ]
         if len(arr) == 0:
             return np.zeros((0, 4))
         arr = arr[np.argsort(-arr[:, 4], kind="stable")][: cfg.max_boxes]

@@ -65,8 +65,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--views", type=int, default=20, help="camera views per scene (>= 1)")
     parser.add_argument("--validation-scenes", type=int, default=60, help="held-out scenes")
     parser.add_argument("--C", type=float, default=0.05, help="SVM regularisation (> 0)")
-    parser.add_argument("--landmarks", type=int, default=300,
-                        help="landmarks of the HOG SVM's RBF map (>= 10)")
+    parser.add_argument(
+        "--landmarks", type=int, default=300, help="landmarks of the HOG SVM's RBF map (>= 10)"
+    )
     parser.add_argument("--out", type=Path, default=DEFAULT_MODEL_DIR, help="output directory")
     args = parser.parse_args(argv)
     if args.scenes < 2:
@@ -96,23 +97,36 @@ def main(argv: list[str] | None = None) -> dict:
     t0 = time.perf_counter()
     n_fit = min(args.scenes - 1, max(1, int(round(args.scenes * FIT_FRACTION))))
     fit = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit)], args.views, seed=args.seed)
-    cal = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit, args.scenes)], args.views,
-                       seed=args.seed + 1)
-    val = render_crops([VALIDATION_SCENE_BASE + i for i in range(args.validation_scenes)],
-                       args.views, seed=args.seed + 2)
+    cal = render_crops(
+        [TRAIN_SCENE_BASE + i for i in range(n_fit, args.scenes)], args.views, seed=args.seed + 1
+    )
+    val = render_crops(
+        [VALIDATION_SCENE_BASE + i for i in range(args.validation_scenes)],
+        args.views,
+        seed=args.seed + 2,
+    )
     t_render = time.perf_counter() - t0
-    print(f"rendered {len(fit)} fitting, {len(cal)} calibration crops (of {args.scenes} "
-          f"training scenes) and {len(val)} held-out crops in {t_render:.1f} s",
-          file=sys.stderr)
+    print(
+        f"rendered {len(fit)} fitting, {len(cal)} calibration crops (of {args.scenes} "
+        f"training scenes) and {len(val)} held-out crops in {t_render:.1f} s",
+        file=sys.stderr,
+    )
     t1 = time.perf_counter()
     car_shaped = [KINDS.index(k) for k in SAME_SHAPE_KINDS]
     target_coloured = [KINDS.index(k) for k in SAME_COLOUR_KINDS]
     # HOG: a linear SVM on an RBF (Nystroem) map; a plain linear HOG SVM separates the
     # target's shape from same-colour twins clearly worse (held-out ROC AUC 0.94 vs 0.98).
-    hog = fit_kernel_svm(fit.hog, np.isin(fit.kind, car_shaped), seed=args.seed, C=args.C,
-                         feature="hog", n_landmarks=args.landmarks)
-    hs = fit_linear_svm(fit.hs, np.isin(fit.kind, target_coloured), seed=args.seed,
-                        C=args.C * 20, feature="hs")
+    hog = fit_kernel_svm(
+        fit.hog,
+        np.isin(fit.kind, car_shaped),
+        seed=args.seed,
+        C=args.C,
+        feature="hog",
+        n_landmarks=args.landmarks,
+    )
+    hs = fit_linear_svm(
+        fit.hs, np.isin(fit.kind, target_coloured), seed=args.seed, C=args.C * 20, feature="hs"
+    )
     # Calibrate on the population the fused vote must tell apart: the target and its
     # look-alikes. Easy negatives (occluders, robots, background) would make the target's
     # colour or shape look rarer among negatives than it is among the look-alikes, inflate
@@ -156,7 +170,8 @@ def main(argv: list[str] | None = None) -> dict:
                 "n": int(sel.sum()),
                 "hog": float(np.mean((d_hog[sel] >= 0) == truth[sel])),
                 "hs": float(np.mean((d_hs[sel] >= 0) == truth[sel])),
-                "fused": float(np.mean((d_hog[sel] + d_hs[sel] >= 0) == truth[sel]))}
+                "fused": float(np.mean((d_hog[sel] + d_hs[sel] >= 0) == truth[sel])),
+            }
     print(json.dumps(report, indent=2))
     return report
 

@@ -163,6 +163,7 @@ def test_rejected_calls_while_tracking_leave_world_perception_and_fusion_untouch
     calls changes nothing: the next 12 steps equal those of an env that never saw them."""
     a, b = envs.parallel_env("paper"), envs.parallel_env("paper")
     assert same(a.reset(seed=0), b.reset(seed=0))
+
     def tracking(fusion):  # the team is tracking, with running KCF trackers
         trackers = [
             c for c, o in zip(fusion["tracking_confidences"], fusion["omega"], strict=True) if o
@@ -234,8 +235,6 @@ def _cli_cases(tmp):
     }
 
 
-
-
 @pytest.fixture(scope="module")
 def cli_results(tmp_path_factory):
     """Every CLI case run once, three at a time (each fails before any work, < 1 s)."""
@@ -261,10 +260,7 @@ def cli_results(tmp_path_factory):
 
 def _cli_case_params():
     names = list(_cli_cases(Path("/tmp")))
-    return [
-        n
-        for n in names
-    ]
+    return [n for n in names]
 
 
 @pytest.mark.parametrize("case", _cli_case_params())

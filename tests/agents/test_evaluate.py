@@ -151,7 +151,12 @@ def test_video_of_the_first_episode(tmp_path):
 def test_policy_options_are_parsed_as_json_or_kept_as_strings():
     options = ["standoff_m=0.7", "memory_steps=5", "flag=true", "label=abc", 'quoted="1"', "z="]
     assert parse_policy_options(options) == {
-        "standoff_m": 0.7, "memory_steps": 5, "flag": True, "label": "abc", "quoted": "1", "z": "",
+        "standoff_m": 0.7,
+        "memory_steps": 5,
+        "flag": True,
+        "label": "abc",
+        "quoted": "1",
+        "z": "",
     }
     assert parse_policy_options([]) == {}
     for bad in ("standoff_m", "=1", "1a=2", "a-b=3"):
@@ -162,12 +167,28 @@ def test_policy_options_are_parsed_as_json_or_kept_as_strings():
 
 
 def test_policy_options_reach_the_policy_and_the_json(capsys, tmp_path):
-    run = EvaluationRun.prepare("heuristic", "clear", 1, 0, max_cycles=2, progress=False,
-                                policy_kwargs={"standoff_m": 0.7, "memory_steps": 3})
+    run = EvaluationRun.prepare(
+        "heuristic",
+        "clear",
+        1,
+        0,
+        max_cycles=2,
+        progress=False,
+        policy_kwargs={"standoff_m": 0.7, "memory_steps": 3},
+    )
     assert (run.policy.standoff_m, run.policy.memory_steps) == (0.7, 3)
     run.env.close()
-    base = ["--policy", "heuristic", "--scenario", "clear", "--max-cycles", "6", "--seed", "3",
-            "--no-progress"]
+    base = [
+        "--policy",
+        "heuristic",
+        "--scenario",
+        "clear",
+        "--max-cycles",
+        "6",
+        "--seed",
+        "3",
+        "--no-progress",
+    ]
     # the default value given as an option changes nothing but the record of it
     plain = main([*base, "--json", str(tmp_path / "a.json")])
     same = main([*base, "--policy-option", "standoff_m=1.2", "--json", str(tmp_path / "b.json")])
@@ -176,13 +197,24 @@ def test_policy_options_reach_the_policy_and_the_json(capsys, tmp_path):
     assert json.loads((tmp_path / "b.json").read_text())["policy_options"] == {"standoff_m": 1.2}
 
 
-@pytest.mark.parametrize("policy, option, message", [
-    ("heuristic", "foo=1", "--policy-option: policy options ['foo'] do not fit 'heuristic'"),
-    ("heuristic", "standoff_m=-1", "standoff_m must be a positive number, got -1"),
-    ("heuristic", "standoff_m", "--policy-option must be NAME=VALUE"),
-    ("random", "seed=1", "policy options ['seed'] do not fit 'random'"),
-])
+@pytest.mark.parametrize(
+    "policy, option, message",
+    [
+        ("heuristic", "foo=1", "--policy-option: policy options ['foo'] do not fit 'heuristic'"),
+        ("heuristic", "standoff_m=-1", "standoff_m must be a positive number, got -1"),
+        ("heuristic", "standoff_m", "--policy-option must be NAME=VALUE"),
+        ("random", "seed=1", "policy options ['seed'] do not fit 'random'"),
+    ],
+)
 def test_bad_policy_options_exit_2(capsys, policy, option, message):
-    argv = ["--policy", policy, "--scenario", "clear", "--max-cycles", "2", "--policy-option",
-            option]
+    argv = [
+        "--policy",
+        policy,
+        "--scenario",
+        "clear",
+        "--max-cycles",
+        "2",
+        "--policy-option",
+        option,
+    ]
     assert message in _usage_error(capsys, argv)

@@ -88,8 +88,13 @@ def _info(
     omega=(False, False, False),
 ):
     """Three robots' infos of one step, in the env's layout (only the fields used)."""
-    fusion = {"V": V, "decision": decision, "estimate_xy": estimate, "boxes": pred_boxes,
-              "omega": omega}
+    fusion = {
+        "V": V,
+        "decision": decision,
+        "estimate_xy": estimate,
+        "boxes": pred_boxes,
+        "omega": omega,
+    }
     return {
         f"robot_{j}": {
             "ground_truth": {

@@ -17,7 +17,7 @@ def trace(tmp_path_factory):
 
 def _frames(weights, first, last):
     """Effective voting weights of frames first..last (1-based, inclusive)."""
-    return np.asarray(weights[first - 1:last])
+    return np.asarray(weights[first - 1 : last])
 
 
 def test_robot_3_votes_only_once_it_sees_the_target(trace):

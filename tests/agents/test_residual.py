@@ -30,8 +30,12 @@ def test_combine_matches_hand_computed_commands():
 
 @pytest.mark.parametrize(
     ("prior", "scale", "message"),
-    [("learned", 0.5, "prior must be one of"), ("heuristic", 0.0, "residual_scale"),
-     ("heuristic", float("nan"), "residual_scale"), ("heuristic", True, "residual_scale")],
+    [
+        ("learned", 0.5, "prior must be one of"),
+        ("heuristic", 0.0, "residual_scale"),
+        ("heuristic", float("nan"), "residual_scale"),
+        ("heuristic", True, "residual_scale"),
+    ],
 )
 def test_bad_prior_or_scale_is_named(prior, scale, message):
     with pytest.raises(ValueError, match=message):
@@ -130,9 +134,22 @@ def test_vec_env_with_prior_has_the_wider_observation():
 
 
 def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
-    run = train.train(96, scenario="clear", seed=0, out=tmp_path, n_envs=1, max_cycles=8,
-                      eval_every=0, eval_episodes=1, checkpoint_every=0, progress_bar=False,
-                      n_steps=32, prior="heuristic", residual_scale=0.5, prior_standoff_m=0.7)
+    run = train.train(
+        96,
+        scenario="clear",
+        seed=0,
+        out=tmp_path,
+        n_envs=1,
+        max_cycles=8,
+        eval_every=0,
+        eval_episodes=1,
+        checkpoint_every=0,
+        progress_bar=False,
+        n_steps=32,
+        prior="heuristic",
+        residual_scale=0.5,
+        prior_standoff_m=0.7,
+    )
     meta = json.loads((tmp_path / learned.META_NAME).read_text())
     assert meta["prior"] == "heuristic" and meta["residual_scale"] == 0.5
     assert meta["prior_standoff_m"] == 0.7
@@ -161,19 +178,37 @@ def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
 
 def test_prior_needs_shared_mode(tmp_path):
     with pytest.raises(ValueError, match="needs --mode shared"):
-        train.train(96, scenario="clear", out=tmp_path, mode="central", n_envs=1,
-                    progress_bar=False, prior="heuristic")
+        train.train(
+            96,
+            scenario="clear",
+            out=tmp_path,
+            mode="central",
+            n_envs=1,
+            progress_bar=False,
+            prior="heuristic",
+        )
     with pytest.raises(ValueError, match="needs mode 'shared'"):
         learned.policy_meta("central", "clear", {}, prior="heuristic")
 
 
 def test_prior_standoff_needs_the_heuristic_prior(tmp_path, capsys):
     with pytest.raises(ValueError, match="--prior-standoff needs --prior heuristic"):
-        train.train(96, scenario="clear", out=tmp_path, n_envs=1, progress_bar=False,
-                    prior_standoff_m=0.7)
+        train.train(
+            96, scenario="clear", out=tmp_path, n_envs=1, progress_bar=False, prior_standoff_m=0.7
+        )
     with pytest.raises(SystemExit) as exc:
-        train.main(["--timesteps", "96", "--out", str(tmp_path / "cli"), "--prior",
-                    "heuristic", "--prior-standoff", "0"])
+        train.main(
+            [
+                "--timesteps",
+                "96",
+                "--out",
+                str(tmp_path / "cli"),
+                "--prior",
+                "heuristic",
+                "--prior-standoff",
+                "0",
+            ]
+        )
     assert exc.value.code == 2
     assert "prior_standoff_m must be a number in (0, 5] metres, got 0.0" in capsys.readouterr().err
     assert not (tmp_path / "cli").exists()
@@ -199,8 +234,7 @@ def test_metadata_without_a_prior_reads_as_none(tmp_path):
 def test_the_shipped_pretrained_policy_fits_this_env():
     """The shipped policy loads against the current observation layout and drives the env."""
     policy = learned.load_learned_policy("pretrained")
-    env = envs.parallel_env(policy.meta["scenario"], max_cycles=3,
-                            **policy.meta["env_overrides"])
+    env = envs.parallel_env(policy.meta["scenario"], max_cycles=3, **policy.meta["env_overrides"])
     try:
         obs, _ = env.reset(seed=0)
         policy.reset(env, seed=0)

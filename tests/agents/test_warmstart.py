@@ -25,14 +25,27 @@ def test_clone_fits_the_demonstrations_and_keeps_exploring():
     assert np.allclose(std, 0.3)
 
 
-@pytest.mark.parametrize("argv, flag", [
-    (["--init", "teacher"], "--init"),
-    (["--init", "heuristic", "--mode", "central"], "--init heuristic"),
-    (["--bc-episodes", "0"], "--bc-episodes"),
-])
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["--init", "teacher"], "--init"),
+        (["--init", "heuristic", "--mode", "central"], "--init heuristic"),
+        (["--bc-episodes", "0"], "--bc-episodes"),
+    ],
+)
 def test_bad_warm_start_flags_exit_2(tmp_path, argv, flag):
-    cmd = [sys.executable, "-m", "agents.train", "--timesteps", "10", "--scenario", "clear",
-           "--out", str(tmp_path / "run"), *argv]
+    cmd = [
+        sys.executable,
+        "-m",
+        "agents.train",
+        "--timesteps",
+        "10",
+        "--scenario",
+        "clear",
+        "--out",
+        str(tmp_path / "run"),
+        *argv,
+    ]
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 2
     assert flag in done.stderr

@@ -7,8 +7,14 @@ from envs.config import EnvConfig
 
 
 def test_presets_exist_and_are_frozen():
-    assert set(envs.SCENARIOS) == {"clear", "lookalikes", "occlusion", "illumination", "hard",
-                                   "paper"}
+    assert set(envs.SCENARIOS) == {
+        "clear",
+        "lookalikes",
+        "occlusion",
+        "illumination",
+        "hard",
+        "paper",
+    }
     cfg = envs.make_config("hard")
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.max_cycles = 3  # type: ignore[misc]
@@ -23,26 +29,29 @@ def test_overrides_apply():
     assert (cfg.max_cycles, cfg.image_width, cfg.image_height) == (7, 64, 48)
 
 
-@pytest.mark.parametrize("kwargs, needle", [
-    (dict(max_cycles=0), "max_cycles"),
-    (dict(image_width=0), "image_width"),
-    (dict(image_height=-5), "image_height"),
-    (dict(fov_deg=0.0), "fov_deg"),
-    (dict(fov_deg=float("nan")), "fov_deg"),
-    (dict(sigma=-0.1), "sigma"),
-    (dict(blas_threads=-1), "blas_threads"),
-    (dict(blas_threads=1.5), "blas_threads"),
-    (dict(opencv_threads=-2), "opencv_threads"),
-    (dict(num_boxes=-1), "num_boxes"),
-    (dict(num_moving_lookalikes=2), "num_moving_lookalikes"),
-    (dict(reward_mode="score"), "reward_mode"),
-    (dict(research_on_loss=1), "research_on_loss"),
-    (dict(reanchor_tracker="yes"), "reanchor_tracker"),
-    (dict(light_mode="disco"), "light_mode"),
-    (dict(camera_mount_forward_m=0.1), "camera_mount_forward_m"),
-    (dict(max_cycles=2.5), "max_cycles"),
-    (dict(target_colour_rgb=(2.0, 0.0, 0.0)), "target_colour_rgb"),
-])
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        (dict(max_cycles=0), "max_cycles"),
+        (dict(image_width=0), "image_width"),
+        (dict(image_height=-5), "image_height"),
+        (dict(fov_deg=0.0), "fov_deg"),
+        (dict(fov_deg=float("nan")), "fov_deg"),
+        (dict(sigma=-0.1), "sigma"),
+        (dict(blas_threads=-1), "blas_threads"),
+        (dict(blas_threads=1.5), "blas_threads"),
+        (dict(opencv_threads=-2), "opencv_threads"),
+        (dict(num_boxes=-1), "num_boxes"),
+        (dict(num_moving_lookalikes=2), "num_moving_lookalikes"),
+        (dict(reward_mode="score"), "reward_mode"),
+        (dict(research_on_loss=1), "research_on_loss"),
+        (dict(reanchor_tracker="yes"), "reanchor_tracker"),
+        (dict(light_mode="disco"), "light_mode"),
+        (dict(camera_mount_forward_m=0.1), "camera_mount_forward_m"),
+        (dict(max_cycles=2.5), "max_cycles"),
+        (dict(target_colour_rgb=(2.0, 0.0, 0.0)), "target_colour_rgb"),
+    ],
+)
 def test_bad_values_name_field_and_value(kwargs, needle):
     with pytest.raises(ValueError) as err:
         EnvConfig(**kwargs)

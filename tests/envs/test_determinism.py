@@ -63,6 +63,7 @@ def test_two_envs_in_one_process_do_not_interfere():
 
 
 def _step(env, rng):
-    obs, rew, _, _, infos = env.step({k: rng.uniform(-1, 1, 2).astype(np.float32)
-                                      for k in env.agents})
+    obs, rew, _, _, infos = env.step(
+        {k: rng.uniform(-1, 1, 2).astype(np.float32) for k in env.agents}
+    )
     return obs, rew, infos

@@ -36,8 +36,9 @@ def test_observation_fields_follow_the_fusion_state(paper_run):
             if fusion["decision"]:
                 ex, ey = fusion["estimate_xy"]
                 x, y, yaw = poses[j]
-                assert o[INDEX["estimate_range"]] == pytest.approx(np.hypot(ex - x, ey - y) / diag,
-                                                                   abs=1e-5)
+                assert o[INDEX["estimate_range"]] == pytest.approx(
+                    np.hypot(ex - x, ey - y) / diag, abs=1e-5
+                )
                 bearing = np.arctan2(ey - y, ex - x) - yaw
                 assert o[INDEX["estimate_cos_bearing"]] == pytest.approx(np.cos(bearing), abs=1e-5)
                 assert o[INDEX["estimate_sin_bearing"]] == pytest.approx(np.sin(bearing), abs=1e-5)
@@ -54,8 +55,11 @@ def test_confidence_reward_components(paper_run):
         on = infos["robot_0"]["ground_truth"]["decision_on_target"]
         assert c["confidence"] == pytest.approx(np.clip(fusion["V"] / 3, 0, 1) if on else 0.0)
         assert c["false_lock"] == float(fusion["decision"] and not on)
-        expected = c["confidence"] - cfg.false_lock_penalty * c["false_lock"] \
+        expected = (
+            c["confidence"]
+            - cfg.false_lock_penalty * c["false_lock"]
             - cfg.collision_penalty * c["collisions"]
+        )
         assert all(r == pytest.approx(expected) for r in rew.values())
 
 
@@ -80,8 +84,10 @@ def test_decision_on_target_means_within_half_a_metre(paper_run):
         gt = infos["robot_0"]["ground_truth"]
         fusion = infos["robot_0"]["fusion"]
         if gt["decision_on_target"]:
-            d = np.hypot(fusion["estimate_xy"][0] - gt["target_xy"][0],
-                         fusion["estimate_xy"][1] - gt["target_xy"][1])
+            d = np.hypot(
+                fusion["estimate_xy"][0] - gt["target_xy"][0],
+                fusion["estimate_xy"][1] - gt["target_xy"][1],
+            )
             assert d <= 0.5
 
 
@@ -96,8 +102,11 @@ def test_candidate_points_pushed_behind_the_contact_point_and_batched_alike():
 
     model = CameraModel(128, 96, 60.0, 0.05, 30.0)
     poses = [CameraPose((0.0, 0.0, 0.3), 0.0, 20.0), CameraPose((1.0, -1.0, 0.3), 1.5, 20.0)]
-    boxes = [np.array([[54.0, 40.0, 20.0, 30.0], [10.0, 60.0, 8.0, 10.0]]), np.zeros((0, 4)),
-             np.array([[0.0, 50.0, 30.0, 20.0]])]
+    boxes = [
+        np.array([[54.0, 40.0, 20.0, 30.0], [10.0, 60.0, 8.0, 10.0]]),
+        np.zeros((0, 4)),
+        np.array([[0.0, 50.0, 30.0, 20.0]]),
+    ]
     poses.append(poses[0])
     batched = team_candidate_points(boxes, model, poses)
     for b, pose, got in zip(boxes, poses, batched, strict=True):

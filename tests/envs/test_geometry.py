@@ -18,8 +18,8 @@ def test_unicycle_straight_and_arc():
 def test_circle_rect_distance_hand_computed():
     rects = np.array([[0.0, 0.0, 1.0, 0.5, 0.0], [0.0, 0.0, 1.0, 0.5, np.pi / 2]])
     d = circle_rect_distance(2.0, 1.5, rects)
-    assert d[0] == pytest.approx(np.hypot(1.0, 1.0))     # corner (1, 0.5)
-    assert d[1] == pytest.approx(np.hypot(1.5, 0.5))     # rotated: corner (0.5, 1)
+    assert d[0] == pytest.approx(np.hypot(1.0, 1.0))  # corner (1, 0.5)
+    assert d[1] == pytest.approx(np.hypot(1.5, 0.5))  # rotated: corner (0.5, 1)
     assert circle_rect_distance(0.2, 0.1, rects[:1])[0] == 0.0
 
 

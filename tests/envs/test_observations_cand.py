@@ -28,10 +28,13 @@ def test_candidate_fields_are_the_best_fused_candidate():
                 x, y, w, h = m.boxes[k]
                 assert o[INDEX["cand_visible"]] == 1
                 np.testing.assert_allclose(
-                    o[INDEX["cand_score"]], np.clip(fused[k] / 2, -1, 1), atol=1e-6)
+                    o[INDEX["cand_score"]], np.clip(fused[k] / 2, -1, 1), atol=1e-6
+                )
                 np.testing.assert_allclose(
                     [o[INDEX[f]] for f in ("cand_cx", "cand_cy", "cand_w", "cand_h")],
-                    [(x + w / 2) / 128, (y + h / 2) / 96, w / 128, h / 96], atol=1e-6)
+                    [(x + w / 2) / 128, (y + h / 2) / 96, w / 128, h / 96],
+                    atol=1e-6,
+                )
         assert seen > 10
     finally:
         env.close()
@@ -46,12 +49,18 @@ def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles
     env = envs.parallel_env("occlusion", max_cycles=60)
     try:
         cfg = env.config
-        free_spaces = [FreeSpace(cfg.image_width, cfg.image_height, cfg.fov_deg,
-                                 cfg.camera_mount_height_m, cfg.camera_pitch_deg,
-                                 cfg.camera_mount_forward_m,
-                                 FreeSpaceConfig(sectors=FREE_SECTORS,
-                                                 max_range_m=FREE_MAX_RANGE_M))
-                       for _ in env.possible_agents]
+        free_spaces = [
+            FreeSpace(
+                cfg.image_width,
+                cfg.image_height,
+                cfg.fov_deg,
+                cfg.camera_mount_height_m,
+                cfg.camera_pitch_deg,
+                cfg.camera_mount_forward_m,
+                FreeSpaceConfig(sectors=FREE_SECTORS, max_range_m=FREE_MAX_RANGE_M),
+            )
+            for _ in env.possible_agents
+        ]
         columns = FREE_COLUMNS
         obs, _ = env.reset(seed=2)
         blocked_seen = 0
@@ -62,8 +71,9 @@ def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles
                 # ground truth (test only): the nearest object or teammate ahead
                 x, y, yaw = env.world.robot_poses[j]
                 ahead = []
-                for ox, oy, _ in np.vstack([env.world.object_poses,
-                                            np.delete(env.world.robot_poses, j, axis=0)]):
+                for ox, oy, _ in np.vstack(
+                    [env.world.object_poses, np.delete(env.world.robot_poses, j, axis=0)]
+                ):
                     dx, dy = ox - x, oy - y
                     fwd = dx * np.cos(yaw) + dy * np.sin(yaw)
                     side = -dx * np.sin(yaw) + dy * np.cos(yaw)
@@ -71,7 +81,7 @@ def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles
                         ahead.append(fwd)
                 if ahead and min(ahead) < 1.0:
                     blocked_seen += 1
-                    middle = obs[agent][columns][FREE_SECTORS // 2 - 1:FREE_SECTORS // 2 + 1]
+                    middle = obs[agent][columns][FREE_SECTORS // 2 - 1 : FREE_SECTORS // 2 + 1]
                     assert middle.min() * FREE_MAX_RANGE_M < min(ahead)
             obs, *_ = env.step({a: np.array([0.6, 0.25], np.float32) for a in env.agents})
             if not env.agents:

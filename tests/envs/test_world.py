@@ -91,8 +91,12 @@ def test_target_projected_pixel_lies_inside_its_mask_box():
 def test_projection_matches_pybullet_render():
     """A lone target in front of a camera: the mask's centroid is where the model projects
     the target's centre (the two camera descriptions agree, axes included)."""
-    world = _world([_target(0.0, 0.6, 0.3)], ((-2.0, 0.0, 0.25), (-3.0, -2.0, 0.0),
-                                               (-3.0, 2.0, 0.0)), image_width=160, image_height=90)
+    world = _world(
+        [_target(0.0, 0.6, 0.3)],
+        ((-2.0, 0.0, 0.25), (-3.0, -2.0, 0.0), (-3.0, 2.0, 0.0)),
+        image_width=160,
+        image_height=90,
+    )
     frame = world.render(0)
     ys, xs = np.nonzero(frame.seg == world.body_ids[0])
     assert len(xs) > 50
@@ -106,12 +110,10 @@ def test_occluder_between_robot_and_target_drops_visible_fraction():
     robots = ((-2.0, 0.0, 0.0), (-3.0, -2.0, 0.0), (-3.0, 2.0, 0.0))
     clear = _world([_target(0.5, 0.0)], robots)
     assert clear.visible_fraction(0) == 1.0
-    wall = ObjectSpec("box_0", "box", "box", (0.4, 0.4, 0.4), (0.05, 0.5, 0.4), -0.8, 0.0, 0.0,
-                      0.5)
+    wall = ObjectSpec("box_0", "box", "box", (0.4, 0.4, 0.4), (0.05, 0.5, 0.4), -0.8, 0.0, 0.0, 0.5)
     blocked = _world([_target(0.5, 0.0), wall], robots)
     assert blocked.visible_fraction(0) == 0.0
-    half = ObjectSpec("box_0", "box", "box", (0.4, 0.4, 0.4), (0.05, 0.5, 0.4), -0.8, 0.5, 0.0,
-                      0.5)
+    half = ObjectSpec("box_0", "box", "box", (0.4, 0.4, 0.4), (0.05, 0.5, 0.4), -0.8, 0.5, 0.0, 0.5)
     partly = _world([_target(0.5, 0.0), half], robots)
     assert 0.0 < partly.visible_fraction(0) < 1.0
     # The mask agrees: fewer target pixels when partly hidden.
@@ -120,8 +122,9 @@ def test_occluder_between_robot_and_target_drops_visible_fraction():
     assert 0 < n_partly < n_clear
     # All robots in one batch: the same fractions as one robot at a time.
     frames = [partly.render(j) for j in range(3)]
-    np.testing.assert_array_equal(partly.visible_fractions(frames),
-                                  [partly.visible_fraction(j) for j in range(3)])
+    np.testing.assert_array_equal(
+        partly.visible_fractions(frames), [partly.visible_fraction(j) for j in range(3)]
+    )
     assert partly.visible_fractions([]).shape == (0,)
     # An independent reference: a ray from the eye to each sample point in view meets the
     # target first (PyBullet ray casts against the collision shapes, which for these boxes
@@ -139,12 +142,19 @@ def _ray_cast_fraction(world, j):
     pts = world.target_sample_points()
     uv, depth = project_points(pts, world.camera.model, pose)
     cam, cfg = world.camera, world.cfg
-    inside = ((depth > cfg.near_m) & (depth < cfg.far_m) & (uv[:, 0] >= 0)
-              & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height))
+    inside = (
+        (depth > cfg.near_m)
+        & (depth < cfg.far_m)
+        & (uv[:, 0] >= 0)
+        & (uv[:, 0] < cam.width)
+        & (uv[:, 1] >= 0)
+        & (uv[:, 1] < cam.height)
+    )
     if not inside.any():
         return 0.0
-    hits = p.rayTestBatch([pose.eye.tolist()] * int(inside.sum()), pts[inside].tolist(),
-                          physicsClientId=world.client)
+    hits = p.rayTestBatch(
+        [pose.eye.tolist()] * int(inside.sum()), pts[inside].tolist(), physicsClientId=world.client
+    )
     return sum(h[0] == world.body_ids[0] for h in hits) / len(pts)
 
 
@@ -177,23 +187,36 @@ def test_target_moves_along_its_path_and_not_through_obstacles():
         step = np.hypot(*(now - prev))
         assert step <= speed + 1e-9
         from envs.geometry import circle_collides
+
         assert not circle_collides(now[0], now[1], 0.2, world.static)
         prev = now.copy()
 
 
-@pytest.mark.parametrize("bad, exc, needle", [
-    ({"robot_0": [0, 0], "robot_1": [0, 0]}, ValueError, "missing ['robot_2']"),
-    ({"robot_0": [0, 0], "robot_1": [0, 0], "robot_2": [0, 0], "robot_9": [0, 0]}, ValueError,
-     "unexpected ['robot_9']"),
-    ({"robot_0": [np.nan, 0], "robot_1": [0, 0], "robot_2": [0, 0]}, ValueError,
-     "robot_0 must be finite"),
-    ({"robot_0": [0, 0], "robot_1": [np.inf, 0], "robot_2": [0, 0]}, ValueError,
-     "robot_1 must be finite"),
-    ({"robot_0": [0, 0, 0], "robot_1": [0, 0], "robot_2": [0, 0]}, ValueError, "shape (2,)"),
-    ({"robot_0": "go", "robot_1": [0, 0], "robot_2": [0, 0]}, TypeError, "robot_0"),
-    ({"robot_0": [0, 0], "robot_1": [0, 0], "robot_2": ["a", "b"]}, TypeError, "robot_2"),
-    ([0, 0], TypeError, "dict"),
-])
+@pytest.mark.parametrize(
+    "bad, exc, needle",
+    [
+        ({"robot_0": [0, 0], "robot_1": [0, 0]}, ValueError, "missing ['robot_2']"),
+        (
+            {"robot_0": [0, 0], "robot_1": [0, 0], "robot_2": [0, 0], "robot_9": [0, 0]},
+            ValueError,
+            "unexpected ['robot_9']",
+        ),
+        (
+            {"robot_0": [np.nan, 0], "robot_1": [0, 0], "robot_2": [0, 0]},
+            ValueError,
+            "robot_0 must be finite",
+        ),
+        (
+            {"robot_0": [0, 0], "robot_1": [np.inf, 0], "robot_2": [0, 0]},
+            ValueError,
+            "robot_1 must be finite",
+        ),
+        ({"robot_0": [0, 0, 0], "robot_1": [0, 0], "robot_2": [0, 0]}, ValueError, "shape (2,)"),
+        ({"robot_0": "go", "robot_1": [0, 0], "robot_2": [0, 0]}, TypeError, "robot_0"),
+        ({"robot_0": [0, 0], "robot_1": [0, 0], "robot_2": ["a", "b"]}, TypeError, "robot_2"),
+        ([0, 0], TypeError, "dict"),
+    ],
+)
 def test_bad_actions_are_rejected_and_change_nothing(bad, exc, needle):
     env = envs.parallel_env("hard", max_cycles=20)
     ref = envs.parallel_env("hard", max_cycles=20)

@@ -173,7 +173,9 @@ def test_tracking_robot_with_negative_score_exits_and_is_reinitialised():
     # The leaver's term is its vote with the weight it had (not the reset 0.5).
     np.testing.assert_allclose(
         out.vote_terms,
-        [w_eq11(1.0) * 2 * lam_eq15(1.0) * 0.9, -w_eq11(0.8) * lam1 * 1.0, 0.0], atol=1e-12)
+        [w_eq11(1.0) * 2 * lam_eq15(1.0) * 0.9, -w_eq11(0.8) * lam1 * 1.0, 0.0],
+        atol=1e-12,
+    )
     np.testing.assert_allclose(out.voting_weights[1], 0.5)
     np.testing.assert_allclose(out.feature_weights[1], [0.5, 0.5])
     np.testing.assert_allclose(out.estimate_xy, near(0.0), atol=1e-12)

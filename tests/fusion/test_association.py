@@ -134,8 +134,10 @@ def test_boxes_to_ground_uses_bottom_centre():
 def test_project_points_many_equals_each_camera():
     rng = np.random.default_rng(5)
     points = rng.uniform(-3, 3, size=(7, 3))
-    poses = [CameraPose((rng.uniform(-1, 1), rng.uniform(-1, 1), 0.4), rng.uniform(-3, 3), 10.0)
-             for _ in range(3)]
+    poses = [
+        CameraPose((rng.uniform(-1, 1), rng.uniform(-1, 1), 0.4), rng.uniform(-3, 3), 10.0)
+        for _ in range(3)
+    ]
     uv, depth = project_points_many(points, MODEL, poses)
     assert uv.shape == (3, 7, 2) and depth.shape == (3, 7)
     for k, pose in enumerate(poses):
@@ -149,25 +151,50 @@ def test_project_points_many_equals_each_camera():
 
 def test_boxes_to_ground_many_equals_each_camera_bit_for_bit():
     rng = np.random.default_rng(8)
-    poses = [CameraPose((rng.uniform(-2, 2), rng.uniform(-2, 2), 0.3), rng.uniform(-3, 3), 15.0)
-             for _ in range(3)]
-    boxes = [np.column_stack([rng.uniform(0, 150, n), rng.uniform(0, 110, n),
-                              rng.uniform(2, 30, n), rng.uniform(2, 30, n)])
-             for n in (4, 0, 2)]
+    poses = [
+        CameraPose((rng.uniform(-2, 2), rng.uniform(-2, 2), 0.3), rng.uniform(-3, 3), 15.0)
+        for _ in range(3)
+    ]
+    boxes = [
+        np.column_stack(
+            [
+                rng.uniform(0, 150, n),
+                rng.uniform(0, 110, n),
+                rng.uniform(2, 30, n),
+                rng.uniform(2, 30, n),
+            ]
+        )
+        for n in (4, 0, 2)
+    ]
     boxes[0][0, 1] = -40.0  # bottom edge above the horizon: a NaN row
     points, eyes = boxes_to_ground_many(boxes, MODEL, poses, ground_z=0.05)
     assert points.shape == (6, 2) and eyes.shape == (6, 3)
-    expected = np.vstack([boxes_to_ground(b, MODEL, p, ground_z=0.05)
-                          for b, p in zip(boxes, poses, strict=True)])
+    expected = np.vstack(
+        [boxes_to_ground(b, MODEL, p, ground_z=0.05) for b, p in zip(boxes, poses, strict=True)]
+    )
     np.testing.assert_array_equal(points, expected)  # NaN rows in the same places
     assert np.isnan(points[0]).all()
     np.testing.assert_array_equal(eyes, np.repeat([p.eye for p in poses], [4, 0, 2], axis=0))
     # the plain-float path (small batches, above) and the array path (large ones) agree
-    many = [np.column_stack([rng.uniform(-20, 170, n), rng.uniform(-60, 130, n),
-                             rng.uniform(1, 40, n), rng.uniform(1, 40, n)]) for n in (15, 20, 5)]
+    many = [
+        np.column_stack(
+            [
+                rng.uniform(-20, 170, n),
+                rng.uniform(-60, 130, n),
+                rng.uniform(1, 40, n),
+                rng.uniform(1, 40, n),
+            ]
+        )
+        for n in (15, 20, 5)
+    ]
     big, _ = boxes_to_ground_many(many, MODEL, poses, ground_z=0.05)
-    small = np.vstack([boxes_to_ground_many([b[i:i + 1]], MODEL, [p], ground_z=0.05)[0]
-                       for b, p in zip(many, poses, strict=True) for i in range(len(b))])
+    small = np.vstack(
+        [
+            boxes_to_ground_many([b[i : i + 1]], MODEL, [p], ground_z=0.05)[0]
+            for b, p in zip(many, poses, strict=True)
+            for i in range(len(b))
+        ]
+    )
     assert np.isnan(big).any() and not np.isnan(big).all()
     np.testing.assert_array_equal(big, small)
     empty, no_eyes = boxes_to_ground_many([np.zeros((0, 4))], MODEL, poses[:1])
@@ -320,8 +347,12 @@ def test_associate_invariants_on_random_scenes():
 def _reference_associate(points, radius_m, priorities):
     # The greedy clustering of ``associate`` written plainly with arrays (a differential
     # reference for its float-list implementation).
-    order = sorted((-float(priorities[j][i]), j, i) for j, p in enumerate(points)
-                   for i in range(len(p)) if np.isfinite(p[i]).all())
+    order = sorted(
+        (-float(priorities[j][i]), j, i)
+        for j, p in enumerate(points)
+        for i in range(len(p))
+        if np.isfinite(p[i]).all()
+    )
     sums, counts, rows = [], [], []
     for _, j, i in order:
         point = np.asarray(points[j][i], dtype=np.float64)
@@ -348,8 +379,9 @@ def test_associate_equals_plain_array_reference():
         points = [rng.uniform(0, 2, size=(rng.integers(0, 5), 2)) for _ in range(3)]
         for p in points:
             p[rng.random(len(p)) < 0.15] = np.nan
-        priorities = [np.where(rng.random(len(p)) < 0.2, np.inf, rng.normal(size=len(p)))
-                      for p in points]
+        priorities = [
+            np.where(rng.random(len(p)) < 0.2, np.inf, rng.normal(size=len(p))) for p in points
+        ]
         result = associate(points, radius_m=0.6, priorities=priorities)
         centres, members = _reference_associate(points, 0.6, priorities)
         if result.num_regions == 0:

@@ -224,8 +224,9 @@ def test_state_machine_fast_paths_equal_the_public_functions_bit_for_bit():
     # eq. (11) as Algorithm 1 runs it: its kernel on the Omega robots' T_j in one batch
     from fusion.equations import MAX_CONFIDENCE, _log_odds_weight
 
-    confidences = np.array([0.0, -0.0, 1e-12, 0.25, 0.5, 0.999, 1.0, 3.0, 1e9,
-                            *rng.uniform(0, 1, 50)])
+    confidences = np.array(
+        [0.0, -0.0, 1e-12, 0.25, 0.5, 0.999, 1.0, 3.0, 1e9, *rng.uniform(0, 1, 50)]
+    )
     batch = _log_odds_weight(confidences, MAX_CONFIDENCE)
     for t, w in zip(confidences, batch, strict=True):
         assert w.tobytes() == np.float64(voting_weight(t)).tobytes()

@@ -15,8 +15,9 @@ def test_numbers_in_the_closed_range_pass(value):
     check_number("padding", value, 0.5, 4.0)
 
 
-@pytest.mark.parametrize("value", [0.49, 4.01, math.nan, math.inf, -math.inf, True,
-                                   np.bool_(True), "1", None, [1.0]])
+@pytest.mark.parametrize(
+    "value", [0.49, 4.01, math.nan, math.inf, -math.inf, True, np.bool_(True), "1", None, [1.0]]
+)
 def test_anything_else_is_refused_with_name_range_and_value(value):
     with pytest.raises(ValueError) as err:
         check_number("padding", value, 0.5, 4.0)

@@ -310,8 +310,11 @@ def test_landmark_product_in_row_pairs_equals_one_product(dtype) -> None:
         x = rng.random((n, 40)).astype(dtype)
         got = _landmark_product(x, marks_t)
         assert got.shape == (n, 9) and got.dtype == dtype
-        np.testing.assert_allclose(got, x.astype(np.float64) @ marks_t.astype(np.float64),
-                                   rtol=1e-5 if dtype == np.float32 else 1e-12)
+        np.testing.assert_allclose(
+            got,
+            x.astype(np.float64) @ marks_t.astype(np.float64),
+            rtol=1e-5 if dtype == np.float32 else 1e-12,
+        )
 
 
 def test_kernel_model_scores_equal_the_per_row_reference(tmp_path) -> None:
@@ -392,14 +395,21 @@ def test_opencv_threads_setting_is_validated_and_applied() -> None:
 def test_margin_cap_limits_the_score_by_hand_computed_values(tmp_path: Path) -> None:
     """score = tanh((a * min(m, cap) + b) / 2): with w = 1, bias 0, a = 2, b = -1, cap = 1
     the margins 0.5, 1, 3 and -4 give tanh(0), tanh(0.5), tanh(0.5) and tanh(-4.5)."""
-    capped = LinearScoreModel(weights=np.array([1.0]), bias=0.0, platt_a=2.0, platt_b=-1.0,
-                              feature="synthetic", margin_cap=1.0)
+    capped = LinearScoreModel(
+        weights=np.array([1.0]),
+        bias=0.0,
+        platt_a=2.0,
+        platt_b=-1.0,
+        feature="synthetic",
+        margin_cap=1.0,
+    )
     x = np.array([[0.5], [1.0], [3.0], [-4.0]])
     expected = [0.0, math.tanh(0.5), math.tanh(0.5), math.tanh(-4.5)]
     np.testing.assert_allclose(capped.score(x), expected, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(capped.margin(x), x[:, 0])  # the margin itself is not capped
-    uncapped = LinearScoreModel(weights=np.array([1.0]), bias=0.0, platt_a=2.0, platt_b=-1.0,
-                                feature="synthetic")
+    uncapped = LinearScoreModel(
+        weights=np.array([1.0]), bias=0.0, platt_a=2.0, platt_b=-1.0, feature="synthetic"
+    )
     assert uncapped.margin_cap == math.inf
     assert uncapped.score(x)[2] == pytest.approx(math.tanh(2.5), abs=1e-15)
     # saved and loaded exactly; a file written before the key existed loads uncapped
@@ -409,8 +419,14 @@ def test_margin_cap_limits_the_score_by_hand_computed_values(tmp_path: Path) -> 
     _rewrite(path, drop=("margin_cap",))
     assert LinearScoreModel.load(path).margin_cap == math.inf
     with pytest.raises(ValueError, match="margin_cap"):
-        LinearScoreModel(weights=np.array([1.0]), bias=0.0, platt_a=1.0, platt_b=0.0,
-                         feature="synthetic", margin_cap=float("nan"))
+        LinearScoreModel(
+            weights=np.array([1.0]),
+            bias=0.0,
+            platt_a=1.0,
+            platt_b=0.0,
+            feature="synthetic",
+            margin_cap=float("nan"),
+        )
 
 
 def test_calibrate_with_a_margin_cap_fits_the_sigmoid_on_capped_margins() -> None:

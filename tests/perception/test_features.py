@@ -103,9 +103,7 @@ def test_dark_pixels_are_ignored_and_an_all_dark_crop_still_sums_to_one() -> Non
 def test_hsv_input_gives_the_same_histograms() -> None:
     image = _textured_image(3)
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
-    np.testing.assert_array_equal(
-        hs_histograms(image, BOXES), hs_histograms(image, BOXES, hsv=hsv)
-    )
+    np.testing.assert_array_equal(hs_histograms(image, BOXES), hs_histograms(image, BOXES, hsv=hsv))
 
 
 def test_hue_bins_are_centred_on_hue_zero() -> None:
@@ -283,9 +281,17 @@ def test_several_images_in_one_batch_equal_each_image_alone() -> None:
 
     images = [_textured_image(s) for s in (1, 2, 3)]
     rng = np.random.default_rng(5)
-    boxes = [np.column_stack([rng.uniform(-10, 60, n), rng.uniform(0, 40, n),
-                              rng.uniform(3, 50, n), rng.uniform(3, 40, n)])
-             for n in (3, 0, 5)]
+    boxes = [
+        np.column_stack(
+            [
+                rng.uniform(-10, 60, n),
+                rng.uniform(0, 40, n),
+                rng.uniform(3, 50, n),
+                rng.uniform(3, 40, n),
+            ]
+        )
+        for n in (3, 0, 5)
+    ]
     hog, hs = extract_features_many(images, boxes)
     alone = [extract_features(im, b) for im, b in zip(images, boxes, strict=True)]
     assert hog.tobytes() == np.concatenate([a[0] for a in alone]).tobytes()

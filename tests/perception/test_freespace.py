@@ -11,8 +11,9 @@ FLOOR = (90, 88, 85)
 def _camera(**config):
     # 8 x 8 image, 90 deg vertical field of view (focal 4 px), level camera 1 m up at the
     # robot's centre: the horizon is between rows 3 and 4.
-    return FreeSpace(8, 8, 90.0, 1.0, 0.0, 0.0, FreeSpaceConfig(sectors=4, max_range_m=10.0,
-                                                                  **config))
+    return FreeSpace(
+        8, 8, 90.0, 1.0, 0.0, 0.0, FreeSpaceConfig(sectors=4, max_range_m=10.0, **config)
+    )
 
 
 def _ground_range(row, column):
@@ -97,7 +98,7 @@ def test_matches_a_plain_column_by_column_reference():
         img[:6] = 250
         for _ in range(int(rng.integers(0, 6))):
             x0, y0 = int(rng.integers(0, 30)), int(rng.integers(4, 23))
-            img[y0 - 4:y0 + 1, x0:x0 + int(rng.integers(1, 6))] = rng.integers(0, 255, 3)
+            img[y0 - 4 : y0 + 1, x0 : x0 + int(rng.integers(1, 6))] = rng.integers(0, 255, 3)
         ref = []
         for u in range(32):
             best = 3.0
@@ -112,19 +113,25 @@ def test_matches_a_plain_column_by_column_reference():
                     best = min(3.0, math.hypot(fwd, t * (u + 0.5 - 16) / focal))
                     break
             ref.append(best)
-        expected = [min(ref[s:e]) for s, e in zip(cam._sector_starts.tolist(),
-                                                  [*cam._sector_starts.tolist()[1:], 32],
-                                                  strict=True)]
+        expected = [
+            min(ref[s:e])
+            for s, e in zip(
+                cam._sector_starts.tolist(), [*cam._sector_starts.tolist()[1:], 32], strict=True
+            )
+        ]
         np.testing.assert_allclose(cam(img), expected, rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"sectors": 0}, "sectors must be an integer in"),
-    ({"colour_tolerance": 65}, "colour_tolerance must be an integer in"),
-    ({"max_range_m": 0.0}, r"max_range_m must be a number in \(0"),
-    ({"floor_rows": 2.0}, "floor_rows must be an integer"),
-    ({"min_floor_fraction": 1.5}, "min_floor_fraction must be a number in"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"sectors": 0}, "sectors must be an integer in"),
+        ({"colour_tolerance": 65}, "colour_tolerance must be an integer in"),
+        ({"max_range_m": 0.0}, r"max_range_m must be a number in \(0"),
+        ({"floor_rows": 2.0}, "floor_rows must be an integer"),
+        ({"min_floor_fraction": 1.5}, "min_floor_fraction must be a number in"),
+    ],
+)
 def test_config_errors_name_the_field(kwargs, message):
     with pytest.raises(ValueError, match=message):
         FreeSpaceConfig(**kwargs)
@@ -153,8 +160,11 @@ def test_an_obstacle_filling_the_bottom_rows_does_not_become_the_floor():
     close[4:, 1:8] = (70, 70, 60)  # a box face covering most of the view, bottom included
     ranges = cam(close)
     # columns 1-7 are blocked at the bottom row; column 0 is floor up to the horizon
-    np.testing.assert_allclose(ranges[1:], [min(_ground_range(7, c), _ground_range(7, c + 1))
-                                            for c in (2, 4, 6)], atol=1e-12)
+    np.testing.assert_allclose(
+        ranges[1:],
+        [min(_ground_range(7, c), _ground_range(7, c + 1)) for c in (2, 4, 6)],
+        atol=1e-12,
+    )
     assert ranges[0] == pytest.approx(_ground_range(7, 1), abs=1e-12)
     fresh = _camera()  # without the memory the box's colour would be the floor
     assert fresh(close)[1:].tolist() == [10.0, 10.0, 10.0]

@@ -200,8 +200,10 @@ def test_update_interval_learns_every_kth_found_frame_at_the_rate_of_k_frames() 
     frames = [_frame(bg, obj, 40.0 + 1.5 * t, 50.0 + 0.5 * t, rng) for t in range(14)]
     # reference: the per-frame tracker at rate 0.0975 whose learning the caller does itself
     # on every 2nd frame; and an interval-3 tracker learns on frames 3, 6, 9, 12
-    sparse, reference = KCFTracker(two), KCFTracker(KCFConfig(
-        update_interval=1, learning_rate=two.interval_learning_rate))
+    sparse, reference = (
+        KCFTracker(two),
+        KCFTracker(KCFConfig(update_interval=1, learning_rate=two.interval_learning_rate)),
+    )
     third = KCFTracker(KCFConfig(update_interval=3))
     for tracker in (sparse, reference, third):
         tracker.init(frames[0], _box_at(40.0, 50.0, 20, 12))

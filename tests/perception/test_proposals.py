@@ -24,8 +24,10 @@ def _contains(boxes, box):
     return any(np.allclose(b[:3], box[:3], atol=1) and abs(b[3] - box[3]) <= 4 for b in boxes)
 
 
-@pytest.mark.parametrize("light, scale", [((1, 1, 1), 1.0), ((1.0, 0.75, 0.7), 0.8),
-                                          ((0.7, 0.85, 1.0), 0.5), ((1, 1, 1), 1.3)])
+@pytest.mark.parametrize(
+    "light, scale",
+    [((1, 1, 1), 1.0), ((1.0, 0.75, 0.7), 0.8), ((0.7, 0.85, 1.0), 0.5), ((1, 1, 1), 1.3)],
+)
 def test_finds_the_coloured_objects_under_changed_light(light, scale):
     boxes = ProposalExtractor()(_scene(light, scale))
     assert len(boxes) == 2
@@ -76,10 +78,10 @@ def test_pipeline_scores_batched_equals_per_box(tmp_path):
     from perception.features import HOG_DIM, HS_DIM, feature_parameters
 
     rng = np.random.default_rng(0)
-    hog = LinearScoreModel(rng.normal(size=HOG_DIM), 0.1, 1.5, -0.2, "hog",
-                           feature_parameters("hog"))
-    hs = LinearScoreModel(rng.normal(size=HS_DIM), -0.3, 2.0, 0.1, "hs",
-                          feature_parameters("hs"))
+    hog = LinearScoreModel(
+        rng.normal(size=HOG_DIM), 0.1, 1.5, -0.2, "hog", feature_parameters("hog")
+    )
+    hs = LinearScoreModel(rng.normal(size=HS_DIM), -0.3, 2.0, 0.1, "hs", feature_parameters("hs"))
     perception = RobotPerception((hog, hs))
     img = _scene()
     m = perception.measure(img)
@@ -108,10 +110,10 @@ def _random_models(seed=1):
     from perception.features import HOG_DIM, HS_DIM, feature_parameters
 
     rng = np.random.default_rng(seed)
-    return (LinearScoreModel(rng.normal(size=HOG_DIM), 0.0, 1.0, 0.0, "hog",
-                             feature_parameters("hog")),
-            LinearScoreModel(rng.normal(size=HS_DIM), 0.0, 1.0, 0.0, "hs",
-                             feature_parameters("hs")))
+    return (
+        LinearScoreModel(rng.normal(size=HOG_DIM), 0.0, 1.0, 0.0, "hog", feature_parameters("hog")),
+        LinearScoreModel(rng.normal(size=HS_DIM), 0.0, 1.0, 0.0, "hs", feature_parameters("hs")),
+    )
 
 
 def _reference_proposals(image, cfg):
@@ -140,13 +142,16 @@ def _reference_proposals(image, cfg):
     return out
 
 
-@pytest.mark.parametrize("cfg", [
-    ProposalConfig(),
-    ProposalConfig(min_saturation=3),  # the sky mask matters
-    ProposalConfig(close_px=5, hue_bins=9, min_area_px=4),
-    ProposalConfig(sky_level=200, min_saturation=60, max_boxes=3),
-    ProposalConfig(min_area_px=4, min_side_px=2, max_boxes=256),  # many small ties
-])
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        ProposalConfig(),
+        ProposalConfig(min_saturation=3),  # the sky mask matters
+        ProposalConfig(close_px=5, hue_bins=9, min_area_px=4),
+        ProposalConfig(sky_level=200, min_saturation=60, max_boxes=3),
+        ProposalConfig(min_area_px=4, min_side_px=2, max_boxes=256),  # many small ties
+    ],
+)
 def test_matches_a_plain_reference_on_noisy_blob_images(cfg):
     # Blobs of random hue on a grey/white background plus heavy noise: many components,
     # many equal areas (ties), blobs at the image border.
@@ -157,19 +162,23 @@ def test_matches_a_plain_reference_on_noisy_blob_images(cfg):
         for _ in range(rng.integers(1, 9)):
             x, y = rng.integers(-10, 128), rng.integers(-10, 96)
             w, h = rng.integers(2, 40), rng.integers(2, 30)
-            img[max(y, 0):y + h, max(x, 0):x + w] = rng.integers(0, 256, 3)
+            img[max(y, 0) : y + h, max(x, 0) : x + w] = rng.integers(0, 256, 3)
         noisy = np.clip(img.astype(int) + rng.integers(-70, 70, img.shape), 0, 255)
         for image in (img, noisy.astype(np.uint8)):
-            np.testing.assert_array_equal(ProposalExtractor(cfg)(image),
-                                          _reference_proposals(image, cfg))
+            np.testing.assert_array_equal(
+                ProposalExtractor(cfg)(image), _reference_proposals(image, cfg)
+            )
 
 
 def test_team_measurement_equals_each_robot_alone():
     from perception.pipeline import measure_team
 
     models = _random_models()
-    scenes = [_scene(), np.ascontiguousarray(_scene()[:, ::-1]),
-              np.full((96, 128, 3), 128, np.uint8)]
+    scenes = [
+        _scene(),
+        np.ascontiguousarray(_scene()[:, ::-1]),
+        np.full((96, 128, 3), 128, np.uint8),
+    ]
     team = [RobotPerception(models) for _ in scenes]
     alone = [RobotPerception(models) for _ in scenes]
     for group in (team, alone):
@@ -180,7 +189,9 @@ def test_team_measurement_equals_each_robot_alone():
             single = p.measure(img)
             np.testing.assert_array_equal(m.boxes, single.boxes)
             assert (m.tracked_index, m.tracking_confidence) == (
-                single.tracked_index, single.tracking_confidence)
+                single.tracked_index,
+                single.tracking_confidence,
+            )
             # one matrix product for all robots: equal up to float32 rounding
             np.testing.assert_allclose(m.scores, single.scores, atol=1e-5)
     assert together[0].tracked_index is not None and len(together[2].boxes) == 0
@@ -220,9 +231,13 @@ def test_settle_keeps_the_higher_scoring_of_proposal_and_kcf_box():
     img = _scene()
     boxes = np.array([[80.0, 52, 20, 14], [20.0, 50, 30, 16], [22.0, 51, 26, 14]])
     # KCF box scores 0.25 + 0.0; the proposal must reach 0.25 + margin.
-    for margin, proposal_scores, kept in ((0.0, (0.25, 0.0), 1), (0.0, (0.25, -0.01), 2),
-                                          (0.5, (0.5, 0.25), 1), (0.5, (0.5, 0.2), 2),
-                                          (0.0, (-0.2, 0.1), 2)):
+    for margin, proposal_scores, kept in (
+        (0.0, (0.25, 0.0), 1),
+        (0.0, (0.25, -0.01), 2),
+        (0.5, (0.5, 0.25), 1),
+        (0.5, (0.5, 0.2), 2),
+        (0.0, (-0.2, 0.1), 2),
+    ):
         perception = RobotPerception(_random_models(), reanchor_margin=margin)
         perception.start_tracking(img, boxes[2])
         scores = np.array([[0.9, 0.9], proposal_scores, [0.25, 0.0]])
@@ -243,11 +258,21 @@ def test_tracker_keeps_its_box_when_the_overlap_is_under_the_threshold():
     np.testing.assert_allclose(m.boxes[m.tracked_index], half, atol=0.5)
 
 
-@pytest.mark.parametrize("name, value", [
-    ("reanchor_iou", 0.0), ("reanchor_iou", -0.1), ("reanchor_iou", 1.5),
-    ("reanchor_iou", True), ("reanchor_iou", "0.5"), ("reanchor_iou", float("nan")),
-    ("reanchor_margin", -0.1), ("reanchor_margin", 5.0), ("reanchor_margin", None),
-    ("reanchor_margin", float("nan"))])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("reanchor_iou", 0.0),
+        ("reanchor_iou", -0.1),
+        ("reanchor_iou", 1.5),
+        ("reanchor_iou", True),
+        ("reanchor_iou", "0.5"),
+        ("reanchor_iou", float("nan")),
+        ("reanchor_margin", -0.1),
+        ("reanchor_margin", 5.0),
+        ("reanchor_margin", None),
+        ("reanchor_margin", float("nan")),
+    ],
+)
 def test_reanchor_settings_are_validated(name, value):
     with pytest.raises(ValueError, match=name) as info:
         RobotPerception(_random_models(), **{name: value})
