@@ -62,7 +62,9 @@ Outputs in ``--out``:
 ``--resume PATH.zip`` loads a checkpoint (or a model.zip) and trains ``--timesteps`` more
 timesteps, continuing its timestep count (``reset_num_timesteps=False``) and keeping its
 ``n_steps`` and ``batch_size``; SB3 always finishes the rollout it started, so every run
-trains a whole number of rollouts (the budget is rounded up). Usage errors exit
+trains a whole number of rollouts (the budget is rounded up). The resumed run needs the
+checkpoint's ``--mode``, ``--prior``, ``--residual-scale`` and ``--prior-standoff`` (read
+from its ``policy_meta.json``; a difference is an error naming them). Usage errors exit
 with status 2 and a message naming the flag, the value and what is allowed.
 """
 
@@ -469,11 +471,46 @@ def check_training_options(
     check_prior(prior, residual_scale, mode, prior_standoff_m)
     if prior == "none" and prior_standoff_m != DEFAULT_PRIOR_STANDOFF_M:
         raise ValueError(f"--prior-standoff needs --prior heuristic, got --prior {prior}")
+    if resume is not None:
+        _check_resume_prior(resume, prior, residual_scale, prior_standoff_m)
     if n_workers is not None and not (
         mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
     ):
         raise ValueError(
             f"--n-workers must be in [1, --n-envs = {n_envs}] with --mode shared, got {n_workers!r}"
+        )
+
+
+def _check_resume_prior(
+    resume: str | Path, prior: str, residual_scale: float, prior_standoff_m: float
+) -> None:
+    """A resumed run must act as the checkpoint was trained: the same prior, residual
+    scale and prior stand-off (read from the ``policy_meta.json`` beside it, when there is
+    one; :func:`check_arguments` has validated that file)."""
+    path = Path(resume)
+    if not path.with_name(learned.META_NAME).is_file():
+        return
+    meta = learned.read_policy_meta(path)
+    if prior != meta["prior"]:
+        wrong = [f"--prior {prior}"]
+    elif prior == "none":
+        return
+    else:
+        given = (
+            ("--residual-scale", residual_scale, meta["residual_scale"]),
+            ("--prior-standoff", prior_standoff_m, meta["prior_standoff_m"]),
+        )
+        wrong = [f"{flag} {value}" for flag, value, want in given if float(value) != float(want)]
+    if wrong:
+        trained = f"--prior {meta['prior']}"
+        if meta["prior"] != "none":
+            trained += (
+                f" --residual-scale {meta['residual_scale']}"
+                f" --prior-standoff {meta['prior_standoff_m']}"
+            )
+        raise ValueError(
+            f"--resume {str(resume)!r} was trained with {trained}; pass the same, got "
+            + ", ".join(wrong)
         )
 
 

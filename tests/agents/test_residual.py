@@ -174,6 +174,26 @@ def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
             obs, *_ = env.step(actions)
     finally:
         env.close()
+    # Resuming it must use the same prior: anything else is named before training starts.
+    for kwargs, needle in (
+        ({}, "got --prior none"),
+        ({"prior": "heuristic", "residual_scale": 1.0}, "got --residual-scale 1.0"),
+        ({"prior": "heuristic", "residual_scale": 0.5}, "got --prior-standoff 1.2"),
+    ):
+        with pytest.raises(ValueError, match=needle) as err:
+            train.train(
+                96,
+                scenario="clear",
+                out=tmp_path / "resumed",
+                n_envs=1,
+                progress_bar=False,
+                resume=run.model_path,
+                **kwargs,
+            )
+        assert "trained with --prior heuristic --residual-scale 0.5 --prior-standoff 0.7" in str(
+            err.value
+        )
+    assert not (tmp_path / "resumed").exists()
 
 
 def test_prior_needs_shared_mode(tmp_path):

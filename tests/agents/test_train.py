@@ -192,6 +192,8 @@ def test_resume_continues_the_timestep_count(shared_run, tmp_path):
     assert config["start_timesteps"] == 96 and config["args"]["resume"] == str(ckpt)
     with pytest.raises(ValueError, match="--mode"):
         train.train(96, out=tmp_path / "x", mode="central", resume=ckpt, **TINY)
+    with pytest.raises(ValueError, match="trained with --prior none; pass the same, got --prior h"):
+        train.train(96, out=tmp_path / "x", mode="shared", resume=ckpt, prior="heuristic", **TINY)
 
 
 # --------------------------------------------------------------------------- CLI
