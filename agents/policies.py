@@ -162,6 +162,8 @@ class HeuristicPolicy:
             from the robot's own odometry).
         view_fraction: Largest heading offset from the estimate, as a fraction of the
             camera's horizontal half field of view.
+        heading_gain: Fraction of the heading error one step's turn command corrects, in
+            (0, 1] (following, approaching and searching alike).
     """
 
     SEARCH_SPEED = 0.35  # normalised forward command while searching
@@ -176,7 +178,7 @@ class HeuristicPolicy:
     RADIAL_GAIN = 0.8  # desired radial speed per metre of range error (1/s)
     TANGENTIAL_SPEED_MPS = 0.3  # tangential speed when a teammate is at the same angle
     REPULSION_SPEED_MPS = 0.4  # speed away from a teammate at zero distance
-    HEADING_GAIN = 0.6  # fraction of the heading error corrected per step
+    HEADING_GAIN = 0.6  # default fraction of the heading error corrected per step
     APPROACH_MIN_SCORE = 0.1  # own candidate's cand_score (fused score / 2) to approach it
     APPROACH_BOX_HEIGHT = 0.3  # stop approaching when the box is this high (image fraction)
     APPROACH_SPEED = 0.5  # normalised forward command while approaching
@@ -192,6 +194,7 @@ class HeuristicPolicy:
         mate_clearance_m: float = 0.6,
         memory_steps: int = 20,
         view_fraction: float = 0.6,
+        heading_gain: float = HEADING_GAIN,
     ) -> None:
         for name, value, low in (
             ("standoff_m", standoff_m, 0.0),
@@ -202,12 +205,16 @@ class HeuristicPolicy:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
         if view_fraction > 1.0:
             raise ValueError(f"view_fraction must be in (0, 1], got {view_fraction!r}")
+        ok = isinstance(heading_gain, (int, float)) and not isinstance(heading_gain, bool)
+        if not (ok and math.isfinite(heading_gain) and 0.0 < heading_gain <= 1.0):
+            raise ValueError(f"heading_gain must be a number in (0, 1], got {heading_gain!r}")
         if not (isinstance(memory_steps, int) and memory_steps >= 0):
             raise ValueError(f"memory_steps must be an integer >= 0, got {memory_steps!r}")
         self.standoff_m = float(standoff_m)
         self.mate_clearance_m = float(mate_clearance_m)
         self.memory_steps = memory_steps
         self.view_fraction = float(view_fraction)
+        self.heading_gain = float(heading_gain)
         self._agents: list[str] = []
         self.configure()
 
@@ -426,9 +433,9 @@ class HeuristicPolicy:
         return _action(speed, self._turn_command(heading))
 
     def _turn_command(self, heading_error_rad: float) -> float:
-        """Normalised turn command that corrects HEADING_GAIN of the error in one step."""
+        """Normalised turn command that corrects ``heading_gain`` of the error in one step."""
         return float(
-            np.clip(self.HEADING_GAIN * heading_error_rad / self.max_turn_per_step_rad, -1.0, 1.0)
+            np.clip(self.heading_gain * heading_error_rad / self.max_turn_per_step_rad, -1.0, 1.0)
         )
 
 

@@ -49,9 +49,9 @@ def _estimate_fields(range_m, bearing_rad, diag_m=10.0, spread_mates=True):
     return fields
 
 
-def _heuristic():
+def _heuristic(**kwargs):
     # 8 m x 6 m arena: diagonal 10 m, so estimate_range 0.3 means 3 m.
-    policy = HeuristicPolicy()
+    policy = HeuristicPolicy(**kwargs)
     policy.configure(arena_x_m=8.0, arena_y_m=6.0, agents=AGENTS)
     return policy
 
@@ -298,6 +298,20 @@ def test_heuristic_rejects_bad_parameters():
         HeuristicPolicy(standoff_m=-1.0)
     with pytest.raises(ValueError, match="memory_steps"):
         HeuristicPolicy(memory_steps=-2)
+    for gain in (0.0, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match=r"heading_gain must be a number in \(0, 1\]"):
+            HeuristicPolicy(heading_gain=gain)
+
+
+@pytest.mark.parametrize("gain", [0.15, 0.3, 0.6])
+def test_heuristic_turn_is_the_heading_gain_times_the_bearing(gain):
+    """Facing an estimate 20 degrees to the left at the stand-off (so no radial or
+    tangential move needs a different heading), the turn command corrects ``gain`` of
+    the bearing in one step: ``gain * bearing / max_turn_per_step`` (hand-computed)."""
+    policy = _heuristic(heading_gain=gain, standoff_m=3.0)
+    bearing = math.radians(20.0)
+    turn = float(policy.act({"robot_0": _obs(**_estimate_fields(3.0, bearing))})["robot_0"][1])
+    assert turn == pytest.approx(min(1.0, gain * bearing / policy.max_turn_per_step_rad), abs=1e-6)
 
 
 # ------------------------------------------------------------------------------ oracle
