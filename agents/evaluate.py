@@ -50,7 +50,7 @@ from tqdm import tqdm
 import envs
 from agents.metrics import METRIC_KEYS, EpisodeAccumulator, EpisodeTotals, summarise
 from agents.plots import write_plots
-from agents.policies import Policy, make_policy, policy_names
+from agents.policies import Policy, make_policy, parse_options, policy_names
 from envs.config import FUSION_MODES
 
 FEATURE_NAMES = ("hog", "hs")  # column order of info["fusion"]["feature_weights"]
@@ -497,28 +497,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_policy_options(options: Sequence[str]) -> dict[str, Any]:
-    """``["standoff_m=0.7", ...]`` -> ``{"standoff_m": 0.7, ...}``; each VALUE is parsed as
-    JSON when it is valid JSON, else kept as a string.
-
-    Raises:
-        ValueError: an option without ``=``, with an empty or non-identifier name, or a
-            name given twice (the message names the option).
-    """
-    out: dict[str, Any] = {}
-    for option in options:
-        name, sep, text = option.partition("=")
-        name = name.strip()
-        if not sep or not name.isidentifier():
-            raise ValueError(
-                f"--policy-option must be NAME=VALUE with NAME a Python identifier, got {option!r}"
-            )
-        if name in out:
-            raise ValueError(f"--policy-option {name!r} is given twice")
-        try:
-            out[name] = json.loads(text)
-        except json.JSONDecodeError:
-            out[name] = text
-    return out
+    """``--policy-option`` values as keyword arguments (:func:`agents.policies.parse_options`)."""
+    return parse_options(options, "--policy-option")
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:

@@ -38,7 +38,6 @@ import numpy as np
 
 import envs
 from agents.residual import (
-    DEFAULT_PRIOR_STANDOFF_M,
     DEFAULT_RESIDUAL_SCALE,
     HeuristicPrior,
     check_prior,
@@ -61,13 +60,13 @@ def policy_meta(
     env_overrides: Mapping[str, Any],
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+    prior_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The ``policy_meta.json`` content for a policy trained in ``mode`` on ``scenario``
     (with ``prior``: see ``agents.residual``)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
-    check_prior(prior, residual_scale, mode, prior_standoff_m)
+    check_prior(prior, residual_scale, mode, prior_options)
     return {
         "format": META_FORMAT,
         "algorithm": "PPO",
@@ -80,7 +79,7 @@ def policy_meta(
         "env_overrides": dict(env_overrides),
         "prior": prior,
         "residual_scale": float(residual_scale),
-        "prior_standoff_m": float(prior_standoff_m),
+        "prior_options": dict(prior_options or {}),
     }
 
 
@@ -138,11 +137,9 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
         problems.append("env_overrides must be a JSON object")
     meta.setdefault("prior", "none")  # written before priors existed
     meta.setdefault("residual_scale", DEFAULT_RESIDUAL_SCALE)
-    meta.setdefault("prior_standoff_m", DEFAULT_PRIOR_STANDOFF_M)  # before it was an option
+    meta.setdefault("prior_options", {})  # written before prior options existed
     try:
-        check_prior(
-            meta["prior"], meta["residual_scale"], meta.get("mode"), meta["prior_standoff_m"]
-        )
+        check_prior(meta["prior"], meta["residual_scale"], meta.get("mode"), meta["prior_options"])
     except ValueError as exc:
         problems.append(str(exc))
     if problems:
@@ -233,9 +230,9 @@ class LearnedPolicy:
         self.agents = list(envs.AGENTS)
         self.prior_name = str(self.meta.get("prior", "none"))
         scale = self.meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
-        standoff = self.meta.get("prior_standoff_m", DEFAULT_PRIOR_STANDOFF_M)
-        check_prior(self.prior_name, scale, mode, standoff)
-        self.prior = HeuristicPrior(scale, standoff) if self.prior_name == "heuristic" else None
+        options = self.meta.get("prior_options") or {}
+        check_prior(self.prior_name, scale, mode, options)
+        self.prior = HeuristicPrior(scale, options) if self.prior_name == "heuristic" else None
         n = len(self.agents)
         size = policy_obs_size(self.prior_name)
         want_obs = (size,) if mode == "shared" else (n * size,)

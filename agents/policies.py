@@ -22,8 +22,9 @@ for the SB3 loader.
 
 from __future__ import annotations
 
+import json
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -507,6 +508,32 @@ def policy_names() -> list[str]:
     return sorted(POLICIES) + ["pretrained"]
 
 
+def parse_options(options: Sequence[str], flag: str) -> dict[str, Any]:
+    """``["standoff_m=0.7", ...]`` -> ``{"standoff_m": 0.7, ...}`` for the command-line
+    ``flag`` (e.g. ``--policy-option``); each VALUE is parsed as JSON when it is valid JSON,
+    else kept as a string.
+
+    Raises:
+        ValueError: an option without ``=``, with an empty or non-identifier name, or a
+            name given twice (the message names the flag and the option).
+    """
+    out: dict[str, Any] = {}
+    for option in options:
+        name, sep, text = option.partition("=")
+        name = name.strip()
+        if not sep or not name.isidentifier():
+            raise ValueError(
+                f"{flag} must be NAME=VALUE with NAME a Python identifier, got {option!r}"
+            )
+        if name in out:
+            raise ValueError(f"{flag} {name!r} is given twice")
+        try:
+            out[name] = json.loads(text)
+        except json.JSONDecodeError:
+            out[name] = text
+    return out
+
+
 def make_policy(name: str, **kwargs: Any) -> Policy:
     """A policy by name: a registered one, ``pretrained`` or a path ending in ``.zip``.
 
@@ -538,6 +565,7 @@ __all__ = [
     "StaticPolicy",
     "load_learned_policy",
     "make_policy",
+    "parse_options",
     "policy_names",
     "register_policy",
 ]

@@ -41,22 +41,39 @@ heuristic."""
 DEFAULT_RESIDUAL_SCALE = 0.5
 """Largest change (in normalised command units) the residual can make to the prior."""
 
-DEFAULT_PRIOR_STANDOFF_M = 1.2
-"""The heuristic prior's stand-off distance (``HeuristicPolicy``'s default)."""
-
 PRIOR_FIELDS = ("prior_speed", "prior_turn")
 """Names of the two values appended to the observation under a prior."""
 
 
-def check_prior(
-    prior: Any,
-    residual_scale: Any,
-    mode: Any = "shared",
-    standoff_m: Any = DEFAULT_PRIOR_STANDOFF_M,
-) -> None:
+def check_prior_options(options: Any) -> dict[str, Any]:
+    """``options`` (keyword arguments of :class:`agents.policies.HeuristicPolicy` for the
+    prior, e.g. ``{"standoff_m": 0.7}``; None: none) as a plain dict.
+
+    Raises:
+        ValueError: ``options`` is not a mapping, or the heuristic rejects a name or value
+            (the message names it).
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(
+            f"prior_options must be a mapping of HeuristicPolicy keyword arguments, got {options!r}"
+        )
+    out = dict(options)
+    try:
+        HeuristicPolicy(**out)
+    except TypeError as exc:
+        raise ValueError(f"prior options {sorted(out)} do not fit HeuristicPolicy: {exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"prior option: {exc}") from None
+    return out
+
+
+def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared", options: Any = None) -> None:
     """Raise ``ValueError`` naming the bad value of ``prior``, ``residual_scale`` or the
-    prior's ``standoff_m``, or a prior used with a ``mode`` other than ``"shared"`` (a
-    residual acts on one robot's command)."""
+    prior's ``options`` (:func:`check_prior_options`), a prior used with a ``mode`` other
+    than ``"shared"`` (a residual acts on one robot's command), or options without a
+    prior."""
     if prior not in PRIORS:
         raise ValueError(f"prior must be one of {list(PRIORS)}, got {prior!r}")
     if prior != "none" and mode != "shared":
@@ -64,9 +81,8 @@ def check_prior(
     ok = isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
     if not ok or not (math.isfinite(residual_scale) and 0.0 < residual_scale <= 2.0):
         raise ValueError(f"residual_scale must be a number in (0, 2], got {residual_scale!r}")
-    ok = isinstance(standoff_m, (int, float)) and not isinstance(standoff_m, bool)
-    if not ok or not (math.isfinite(standoff_m) and 0.0 < standoff_m <= 5.0):
-        raise ValueError(f"prior_standoff_m must be a number in (0, 5] metres, got {standoff_m!r}")
+    if check_prior_options(options) and prior == "none":
+        raise ValueError(f"prior options need prior 'heuristic', got {prior!r}")
 
 
 def policy_obs_size(prior: str) -> int:
@@ -92,12 +108,12 @@ class HeuristicPrior:
     def __init__(
         self,
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-        standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+        options: Mapping[str, Any] | None = None,
     ) -> None:
-        check_prior("heuristic", residual_scale, standoff_m=standoff_m)
+        check_prior("heuristic", residual_scale, options=options)
         self.residual_scale = float(residual_scale)
-        self.standoff_m = float(standoff_m)
-        self.heuristic = HeuristicPolicy(standoff_m=self.standoff_m)
+        self.options = check_prior_options(options)
+        self.heuristic = HeuristicPolicy(**self.options)
         self._prior: dict[str, np.ndarray] = {}
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -127,17 +143,17 @@ class PriorParallelEnv:
     Args:
         env: A ``envs.MultiRobotTrackingEnv``.
         residual_scale: See :data:`DEFAULT_RESIDUAL_SCALE`.
-        standoff_m: The heuristic prior's stand-off distance (metres).
+        options: Keyword arguments of the heuristic prior (``HeuristicPolicy``).
     """
 
     def __init__(
         self,
         env: Any,
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-        standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+        options: Mapping[str, Any] | None = None,
     ) -> None:
         self.env = env
-        self.prior = HeuristicPrior(residual_scale, standoff_m)
+        self.prior = HeuristicPrior(residual_scale, options)
         size = policy_obs_size("heuristic")
         base = env.observation_space(env.possible_agents[0])
         low = np.concatenate([base.low, -np.ones(len(PRIOR_FIELDS), np.float32)])
@@ -179,13 +195,13 @@ class PriorParallelEnv:
 
 
 __all__ = [
-    "DEFAULT_PRIOR_STANDOFF_M",
     "DEFAULT_RESIDUAL_SCALE",
     "HeuristicPrior",
     "PRIORS",
     "PRIOR_FIELDS",
     "PriorParallelEnv",
     "check_prior",
+    "check_prior_options",
     "combine",
     "policy_obs_size",
 ]

@@ -39,7 +39,7 @@ evaluation only, never a policy input.
 from __future__ import annotations
 
 import multiprocessing as mp
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import gymnasium
@@ -52,7 +52,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 import envs
-from agents.residual import DEFAULT_PRIOR_STANDOFF_M, DEFAULT_RESIDUAL_SCALE
+from agents.residual import DEFAULT_RESIDUAL_SCALE
 from agents.vec_worker import _COMMANDS, EnvFactory, _GroupRunner, _worker
 
 # How long close() waits for a worker to exit before terminating it.
@@ -165,7 +165,7 @@ class MultiRobotVecEnv(VecEnv):
         prior: ``"none"`` or ``"heuristic"`` (each copy wrapped in
             ``agents.residual.PriorParallelEnv``: residual actions on the heuristic).
         residual_scale: The residual's scale under a prior.
-        prior_standoff_m: The heuristic prior's stand-off distance (metres).
+        prior_options: Keyword arguments of the heuristic prior (``HeuristicPolicy``).
         **overrides: ``envs.EnvConfig`` fields, e.g. ``max_cycles=100``.
 
     Raises:
@@ -185,7 +185,7 @@ class MultiRobotVecEnv(VecEnv):
         render_mode: str | None = None,
         prior: str = "none",
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-        prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+        prior_options: Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> None:
         if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
@@ -199,7 +199,7 @@ class MultiRobotVecEnv(VecEnv):
             render_mode=render_mode,
             prior=prior,
             residual_scale=residual_scale,
-            prior_standoff_m=prior_standoff_m,
+            prior_options=prior_options,
             **overrides,
         )
         self.n_copies = n_envs

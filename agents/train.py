@@ -6,7 +6,7 @@ Usage::
         [--mode shared|central] [--n-envs 2] [--reward-mode confidence|visibility|contribution] \\
         [--eval-every 10000] [--eval-episodes 3] [--checkpoint-every 50000] \\
         [--tensorboard] [--resume PATH.zip] [--max-cycles N] [--no-progress] \\
-        [--prior none|heuristic] [--residual-scale 0.5] [--prior-standoff 1.2] \\
+        [--prior none|heuristic] [--residual-scale 0.5] [--prior-option NAME=VALUE ...] \\
         [--init random|heuristic] [--bc-episodes 12] [--learning-rate LR] [--n-workers W]
 
 Modes:
@@ -63,7 +63,7 @@ Outputs in ``--out``:
 timesteps, continuing its timestep count (``reset_num_timesteps=False``) and keeping its
 ``n_steps`` and ``batch_size``; SB3 always finishes the rollout it started, so every run
 trains a whole number of rollouts (the budget is rounded up). The resumed run needs the
-checkpoint's ``--mode``, ``--prior``, ``--residual-scale`` and ``--prior-standoff`` (read
+checkpoint's ``--mode``, ``--prior``, ``--residual-scale`` and ``--prior-option`` values (read
 from its ``policy_meta.json``; a difference is an error naming them). Usage errors exit
 with status 2 and a message naming the flag, the value and what is allowed.
 """
@@ -91,7 +91,8 @@ import numpy as np
 import envs
 from agents import learned
 from agents.central import CentralTrackingEnv
-from agents.residual import DEFAULT_PRIOR_STANDOFF_M, DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior
+from agents.policies import parse_options
+from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior, check_prior_options
 from envs.config import REWARD_MODES
 
 MODES = learned.MODES
@@ -132,7 +133,7 @@ TRAINING_OPTIONS = (
     "prior",
     "residual_scale",
     "n_workers",
-    "prior_standoff_m",
+    "prior_options",
 )
 """Arguments of :func:`train` that :func:`check_training_options` validates (the rest go
 to :func:`check_arguments`)."""
@@ -306,7 +307,7 @@ def make_training_env(
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     n_workers: int | None = None,
-    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+    prior_options: Mapping[str, Any] | None = None,
 ) -> Any:
     """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics);
     ``prior`` (shared mode only) makes actions residuals on the heuristic; ``n_workers``
@@ -323,12 +324,12 @@ def make_training_env(
             subprocess=subprocess,
             prior=prior,
             residual_scale=residual_scale,
-            prior_standoff_m=prior_standoff_m,
+            prior_options=prior_options,
             n_workers=n_workers,
             **overrides,
         )
     else:
-        check_prior(prior, residual_scale, mode, prior_standoff_m)
+        check_prior(prior, residual_scale, mode, prior_options)
         if n_workers is not None:
             raise ValueError(f"n_workers needs mode 'shared', got {mode!r}")
         factories = [partial(CentralTrackingEnv, scenario, **overrides) for _ in range(n_envs)]
@@ -445,7 +446,7 @@ def check_training_options(
     prior: str,
     residual_scale: float,
     n_workers: int | None,
-    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+    prior_options: Mapping[str, Any] | None = None,
 ) -> None:
     """Validate the options of :func:`train` that :func:`check_arguments` does not cover
     (warm start, learning rate, prior, workers); the CLI and :func:`train` both call it.
@@ -468,11 +469,15 @@ def check_training_options(
             f"--prior {prior} needs --mode shared and --init random, got "
             f"--mode {mode} --init {init}"
         )
-    check_prior(prior, residual_scale, mode, prior_standoff_m)
-    if prior == "none" and prior_standoff_m != DEFAULT_PRIOR_STANDOFF_M:
-        raise ValueError(f"--prior-standoff needs --prior heuristic, got --prior {prior}")
+    try:
+        options = check_prior_options(prior_options)
+    except ValueError as exc:
+        raise ValueError(f"--prior-option: {exc}") from None
+    if options and prior == "none":
+        raise ValueError(f"--prior-option needs --prior heuristic, got --prior {prior}")
+    check_prior(prior, residual_scale, mode, options)
     if resume is not None:
-        _check_resume_prior(resume, prior, residual_scale, prior_standoff_m)
+        _check_resume_prior(resume, prior, residual_scale, options)
     if n_workers is not None and not (
         mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
     ):
@@ -482,10 +487,10 @@ def check_training_options(
 
 
 def _check_resume_prior(
-    resume: str | Path, prior: str, residual_scale: float, prior_standoff_m: float
+    resume: str | Path, prior: str, residual_scale: float, prior_options: Mapping[str, Any]
 ) -> None:
     """A resumed run must act as the checkpoint was trained: the same prior, residual
-    scale and prior stand-off (read from the ``policy_meta.json`` beside it, when there is
+    scale and prior options (read from the ``policy_meta.json`` beside it, when there is
     one; :func:`check_arguments` has validated that file)."""
     path = Path(resume)
     if not path.with_name(learned.META_NAME).is_file():
@@ -496,22 +501,29 @@ def _check_resume_prior(
     elif prior == "none":
         return
     else:
-        given = (
-            ("--residual-scale", residual_scale, meta["residual_scale"]),
-            ("--prior-standoff", prior_standoff_m, meta["prior_standoff_m"]),
-        )
-        wrong = [f"{flag} {value}" for flag, value, want in given if float(value) != float(want)]
+        wrong = []
+        if float(residual_scale) != float(meta["residual_scale"]):
+            wrong.append(f"--residual-scale {residual_scale}")
+        if dict(prior_options) != dict(meta["prior_options"]):
+            wrong.append(f"prior options {_option_text(prior_options)}")
     if wrong:
         trained = f"--prior {meta['prior']}"
         if meta["prior"] != "none":
             trained += (
-                f" --residual-scale {meta['residual_scale']}"
-                f" --prior-standoff {meta['prior_standoff_m']}"
+                f" --residual-scale {meta['residual_scale']} and prior options "
+                f"{_option_text(meta['prior_options'])}"
             )
         raise ValueError(
             f"--resume {str(resume)!r} was trained with {trained}; pass the same, got "
             + ", ".join(wrong)
         )
+
+
+def _option_text(options: Mapping[str, Any]) -> str:
+    """``{"standoff_m": 0.7}`` as ``--prior-option standoff_m=0.7`` flags, or ``none``."""
+    if not options:
+        return "none"
+    return " ".join(f"--prior-option {k}={json.dumps(v)}" for k, v in sorted(options.items()))
 
 
 # ------------------------------------------------------------------------- train
@@ -576,7 +588,7 @@ def train(
     prior: str = "none",
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     n_workers: int | None = None,
-    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+    prior_options: Mapping[str, Any] | None = None,
 ) -> TrainResult:
     """Train PPO as the module docstring describes; the arguments mirror the CLI flags.
 
@@ -596,7 +608,8 @@ def train(
             deviation is then :data:`PRIOR_LOG_STD_INIT`, so that early exploration stays
             near the heuristic.
         residual_scale: Largest change the residual makes to the heuristic's command.
-        prior_standoff_m: The heuristic prior's stand-off distance (metres).
+        prior_options: Keyword arguments of the heuristic prior (``HeuristicPolicy``, e.g.
+            ``{"standoff_m": 0.7}``), recorded in ``policy_meta.json``.
         n_workers: Worker processes for the ``n_envs`` copies (shared mode; default one per
             copy); e.g. ``n_envs=4, n_workers=2`` on 2 cores.
 
@@ -624,7 +637,7 @@ def train(
         "prior": prior,
         "residual_scale": residual_scale,
         "n_workers": n_workers,
-        "prior_standoff_m": prior_standoff_m,
+        "prior_options": dict(prior_options or {}),
     }
     checked = {k: v for k, v in args.items() if k not in TRAINING_OPTIONS}
     overrides = check_arguments(**{**checked, "out": out, "resume": resume})
@@ -638,7 +651,7 @@ def train(
         prior,
         residual_scale,
         n_workers,
-        prior_standoff_m,
+        prior_options,
     )
     hyper = dict(PPO_HYPERPARAMETERS)
     if prior != "none":
@@ -662,7 +675,7 @@ def train(
     checkpoint_dir = out / "checkpoints"
     checkpoint_dir.mkdir(parents=True, exist_ok=True)
     num_envs = n_envs * streams_per_copy(mode)
-    meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale, prior_standoff_m)
+    meta = learned.policy_meta(mode, scenario, overrides, prior, residual_scale, prior_options)
 
     venv = make_training_env(
         mode,
@@ -674,7 +687,7 @@ def train(
         prior=prior,
         residual_scale=residual_scale,
         n_workers=n_workers,
-        prior_standoff_m=prior_standoff_m,
+        prior_options=prior_options,
     )
     try:
         if resume is not None:
@@ -894,13 +907,14 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: %(default)s)",
     )
     parser.add_argument(
-        "--prior-standoff",
-        dest="prior_standoff_m",
-        type=float,
-        default=DEFAULT_PRIOR_STANDOFF_M,
-        metavar="METRES",
-        help="the heuristic prior's stand-off distance to the target estimate, in (0, 5] "
-        "(with --prior heuristic) (default: %(default)s)",
+        "--prior-option",
+        dest="prior_option",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="keyword argument of the heuristic prior (agents.policies.HeuristicPolicy), e.g. "
+        "standoff_m=0.7 or heading_gain=0.3 (VALUE read as JSON, else a string; with "
+        "--prior heuristic); repeatable",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -910,8 +924,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     ns = parser.parse_args(argv)
-    kwargs = {k: v for k, v in vars(ns).items() if k != "no_progress"}
+    kwargs = {k: v for k, v in vars(ns).items() if k not in ("no_progress", "prior_option")}
     try:
+        kwargs["prior_options"] = parse_options(ns.prior_option, "--prior-option")
         check_arguments(**{k: v for k, v in kwargs.items() if k not in TRAINING_OPTIONS})
         check_training_options(
             ns.mode,
@@ -923,7 +938,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             ns.prior,
             ns.residual_scale,
             ns.n_workers,
-            ns.prior_standoff_m,
+            kwargs["prior_options"],
         )
         Path(ns.out).mkdir(parents=True, exist_ok=True)
     except (ValueError, OSError) as exc:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import pickle
 import traceback
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,10 +18,10 @@ import numpy as np
 import envs
 from agents.central import robot_info_summary
 from agents.residual import (
-    DEFAULT_PRIOR_STANDOFF_M,
     DEFAULT_RESIDUAL_SCALE,
     PriorParallelEnv,
     check_prior,
+    check_prior_options,
 )
 
 
@@ -35,7 +36,7 @@ class EnvFactory:
         prior: ``"none"``, or ``"heuristic"`` to wrap the env in
             ``agents.residual.PriorParallelEnv`` (actions are residuals on the heuristic).
         residual_scale: The residual's scale under a prior.
-        prior_standoff_m: The heuristic prior's stand-off distance.
+        prior_options: The heuristic prior's keyword arguments as ``(name, value)`` pairs.
     """
 
     scenario: str = "hard"
@@ -43,7 +44,7 @@ class EnvFactory:
     render_mode: str | None = None
     prior: str = "none"
     residual_scale: float = DEFAULT_RESIDUAL_SCALE
-    prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M
+    prior_options: tuple[tuple[str, Any], ...] = ()
 
     @classmethod
     def create(
@@ -52,26 +53,26 @@ class EnvFactory:
         render_mode: str | None = None,
         prior: str = "none",
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
-        prior_standoff_m: float = DEFAULT_PRIOR_STANDOFF_M,
+        prior_options: Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> EnvFactory:
         """A factory from keyword overrides, validated now (a bad value raises here, not in
         a worker)."""
         envs.make_config(scenario, **overrides)
-        check_prior(prior, residual_scale, standoff_m=prior_standoff_m)
+        check_prior(prior, residual_scale, options=prior_options)
         return cls(
             scenario,
             tuple(sorted(overrides.items())),
             render_mode,
             prior,
             float(residual_scale),
-            float(prior_standoff_m),
+            tuple(sorted(check_prior_options(prior_options).items())),
         )
 
     def __call__(self) -> Any:
         env = envs.parallel_env(self.scenario, render_mode=self.render_mode, **dict(self.overrides))
         if self.prior == "heuristic":
-            return PriorParallelEnv(env, self.residual_scale, self.prior_standoff_m)
+            return PriorParallelEnv(env, self.residual_scale, dict(self.prior_options))
         return env
 
 

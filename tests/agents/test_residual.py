@@ -9,7 +9,6 @@ import envs
 from agents import learned, train
 from agents.policies import HeuristicPolicy
 from agents.residual import (
-    DEFAULT_PRIOR_STANDOFF_M,
     HeuristicPrior,
     PriorParallelEnv,
     check_prior,
@@ -42,23 +41,33 @@ def test_bad_prior_or_scale_is_named(prior, scale, message):
         check_prior(prior, scale)
 
 
-@pytest.mark.parametrize("standoff", [0.0, -1.0, 5.5, float("inf"), True, "0.7"])
-def test_bad_prior_standoff_is_named(standoff):
-    with pytest.raises(ValueError, match=r"prior_standoff_m must be a number in \(0, 5\]"):
-        check_prior("heuristic", 1.0, standoff_m=standoff)
-    with pytest.raises(ValueError, match="prior_standoff_m"):
-        HeuristicPrior(1.0, standoff)
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"standoff_m": 0.0}, r"prior option: standoff_m must be a positive number, got 0.0"),
+        ({"heading_gain": 2.0}, r"prior option: heading_gain must be a number in \(0, 1\]"),
+        ({"stand_off": 0.7}, r"prior options \['stand_off'\] do not fit HeuristicPolicy"),
+        ([("standoff_m", 0.7)], "prior_options must be a mapping"),
+    ],
+)
+def test_bad_prior_options_are_named(options, message):
+    with pytest.raises(ValueError, match=message):
+        check_prior("heuristic", 1.0, options=options)
+    with pytest.raises(ValueError, match=message):
+        HeuristicPrior(1.0, options)
 
 
-def test_default_prior_standoff_is_the_heuristics_default():
-    assert DEFAULT_PRIOR_STANDOFF_M == HeuristicPolicy().standoff_m
+def test_prior_options_need_the_heuristic_prior():
+    with pytest.raises(ValueError, match="prior options need prior 'heuristic', got 'none'"):
+        check_prior("none", 0.5, options={"standoff_m": 0.7})
+    check_prior("none", 0.5, options={})  # no options: nothing to object to
 
 
 def test_prior_with_a_standoff_is_that_heuristic():
     """The prior's actions are those of ``HeuristicPolicy(standoff_m=0.7)`` on the same
     observations, and differ from the default heuristic's once a target is followed."""
     env = envs.parallel_env("clear", max_cycles=40)
-    prior = HeuristicPrior(1.0, standoff_m=0.7)
+    prior = HeuristicPrior(1.0, {"standoff_m": 0.7})
     near, default = HeuristicPolicy(standoff_m=0.7), HeuristicPolicy()
     differs = 0
     try:
@@ -148,17 +157,18 @@ def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
         n_steps=32,
         prior="heuristic",
         residual_scale=0.5,
-        prior_standoff_m=0.7,
+        prior_options={"standoff_m": 0.7, "heading_gain": 0.3},
     )
     meta = json.loads((tmp_path / learned.META_NAME).read_text())
     assert meta["prior"] == "heuristic" and meta["residual_scale"] == 0.5
-    assert meta["prior_standoff_m"] == 0.7
+    assert meta["prior_options"] == {"standoff_m": 0.7, "heading_gain": 0.3}
     policy = learned.load_learned_policy(run.model_path)
     assert policy.prior is not None and policy.prior.heuristic.standoff_m == 0.7
+    assert policy.prior.heuristic.heading_gain == 0.3
     assert policy.model.observation_space.shape == (obs_table.SIZE + 2,)
     # The policy's commands are the heuristic's plus the scaled network output.
     env = envs.parallel_env("clear", max_cycles=8)
-    reference = HeuristicPrior(0.5, standoff_m=0.7)
+    reference = HeuristicPrior(0.5, {"standoff_m": 0.7, "heading_gain": 0.3})
     try:
         obs, _ = env.reset(seed=1)
         policy.reset(env, seed=1)
@@ -178,7 +188,11 @@ def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
     for kwargs, needle in (
         ({}, "got --prior none"),
         ({"prior": "heuristic", "residual_scale": 1.0}, "got --residual-scale 1.0"),
-        ({"prior": "heuristic", "residual_scale": 0.5}, "got --prior-standoff 1.2"),
+        ({"prior": "heuristic", "residual_scale": 0.5}, "got prior options none"),
+        (
+            {"prior": "heuristic", "residual_scale": 0.5, "prior_options": {"standoff_m": 0.7}},
+            "got prior options --prior-option standoff_m=0.7$",
+        ),
     ):
         with pytest.raises(ValueError, match=needle) as err:
             train.train(
@@ -190,9 +204,10 @@ def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
                 resume=run.model_path,
                 **kwargs,
             )
-        assert "trained with --prior heuristic --residual-scale 0.5 --prior-standoff 0.7" in str(
-            err.value
-        )
+        assert (
+            "trained with --prior heuristic --residual-scale 0.5 and prior options "
+            "--prior-option heading_gain=0.3 --prior-option standoff_m=0.7; pass the same"
+        ) in str(err.value)
     assert not (tmp_path / "resumed").exists()
 
 
@@ -211,26 +226,29 @@ def test_prior_needs_shared_mode(tmp_path):
         learned.policy_meta("central", "clear", {}, prior="heuristic")
 
 
-def test_prior_standoff_needs_the_heuristic_prior(tmp_path, capsys):
-    with pytest.raises(ValueError, match="--prior-standoff needs --prior heuristic"):
+def test_prior_option_flags(tmp_path, capsys):
+    with pytest.raises(
+        ValueError, match="--prior-option needs --prior heuristic, got --prior none"
+    ):
         train.train(
-            96, scenario="clear", out=tmp_path, n_envs=1, progress_bar=False, prior_standoff_m=0.7
+            96,
+            scenario="clear",
+            out=tmp_path,
+            n_envs=1,
+            progress_bar=False,
+            prior_options={"standoff_m": 0.7},
         )
-    with pytest.raises(SystemExit) as exc:
-        train.main(
-            [
-                "--timesteps",
-                "96",
-                "--out",
-                str(tmp_path / "cli"),
-                "--prior",
-                "heuristic",
-                "--prior-standoff",
-                "0",
-            ]
-        )
-    assert exc.value.code == 2
-    assert "prior_standoff_m must be a number in (0, 5] metres, got 0.0" in capsys.readouterr().err
+    base = ["--timesteps", "96", "--out", str(tmp_path / "cli"), "--prior", "heuristic"]
+    for options, message in (
+        (["standoff_m=0"], "--prior-option: prior option: standoff_m must be a positive number"),
+        (["standoff_m"], "--prior-option must be NAME=VALUE with NAME a Python identifier"),
+        (["standoff_m=1", "standoff_m=2"], "--prior-option 'standoff_m' is given twice"),
+    ):
+        argv = base + [a for o in options for a in ("--prior-option", o)]
+        with pytest.raises(SystemExit) as exc:
+            train.main(argv)
+        assert exc.value.code == 2
+        assert message in capsys.readouterr().err
     assert not (tmp_path / "cli").exists()
 
 
@@ -240,11 +258,15 @@ def test_metadata_without_a_prior_reads_as_none(tmp_path):
     learned.write_policy_meta(tmp_path, meta)
     read = learned.read_policy_meta(tmp_path / "model.zip")
     assert read["prior"] == "none"
-    del meta["prior_standoff_m"]  # as written before the prior's stand-off was an option
+    del meta["prior_options"]  # as written before prior options existed
     meta["prior"] = "heuristic"
     learned.write_policy_meta(tmp_path, meta)
     read = learned.read_policy_meta(tmp_path / "model.zip")
-    assert read["prior_standoff_m"] == DEFAULT_PRIOR_STANDOFF_M
+    assert read["prior_options"] == {}
+    meta["prior_options"] = {"standoff_m": -1}
+    learned.write_policy_meta(tmp_path, meta)
+    with pytest.raises(ValueError, match="standoff_m must be a positive number, got -1"):
+        learned.read_policy_meta(tmp_path / "model.zip")
     meta["prior"] = "oracle"
     learned.write_policy_meta(tmp_path, meta)
     with pytest.raises(ValueError, match="prior must be one of"):
