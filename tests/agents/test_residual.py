@@ -1,6 +1,7 @@
 """Residual policies on the heuristic (``agents.residual``, ``--prior heuristic``)."""
 
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from agents.residual import (
     policy_obs_size,
 )
 from agents.sb3_vec import MultiRobotVecEnv
+from agents.vec_worker import EnvFactory
 from envs import observations as obs_table
 
 
@@ -140,6 +142,21 @@ def test_vec_env_with_prior_has_the_wider_observation():
         venv.close()
     with pytest.raises(ValueError, match="prior must be one of"):
         MultiRobotVecEnv("clear", n_envs=1, prior="bogus")
+
+
+def test_env_copies_get_the_prior_options():
+    """The training copies (built from the picklable factory) run the prior with the given
+    options; a bad option is named when the factory is made, not in a worker."""
+    factory = EnvFactory.create("clear", prior="heuristic", prior_options={"standoff_m": 0.7})
+    assert pickle.loads(pickle.dumps(factory)) == factory
+    env = factory()
+    try:
+        assert env.prior.heuristic.standoff_m == 0.7
+        assert env.prior.heuristic.heading_gain == HeuristicPolicy().heading_gain
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="heading_gain must be a number in"):
+        EnvFactory.create("clear", prior="heuristic", prior_options={"heading_gain": 0})
 
 
 def test_training_with_prior_saves_a_residual_policy_that_loads(tmp_path):
