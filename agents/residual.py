@@ -110,9 +110,9 @@ class HeuristicPrior:
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
         options: Mapping[str, Any] | None = None,
     ) -> None:
-        check_prior("heuristic", residual_scale, options=options)
+        check_prior("heuristic", residual_scale)
         self.residual_scale = float(residual_scale)
-        self.options = check_prior_options(options)
+        self.options = check_prior_options(options)  # validated here, once
         self.heuristic = HeuristicPolicy(**self.options)
         self._prior: dict[str, np.ndarray] = {}
 

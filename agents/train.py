@@ -475,7 +475,7 @@ def check_training_options(
         raise ValueError(f"--prior-option: {exc}") from None
     if options and prior == "none":
         raise ValueError(f"--prior-option needs --prior heuristic, got --prior {prior}")
-    check_prior(prior, residual_scale, mode, options)
+    check_prior(prior, residual_scale, mode)  # (the options are checked above)
     if resume is not None:
         _check_resume_prior(resume, prior, residual_scale, options)
     if n_workers is not None and not (

@@ -21,7 +21,6 @@ from agents.residual import (
     DEFAULT_RESIDUAL_SCALE,
     PriorParallelEnv,
     check_prior,
-    check_prior_options,
 )
 
 
@@ -66,7 +65,7 @@ class EnvFactory:
             render_mode,
             prior,
             float(residual_scale),
-            tuple(sorted(check_prior_options(prior_options).items())),
+            tuple(sorted(dict(prior_options or {}).items())),  # (check_prior validated)
         )
 
     def __call__(self) -> Any:
