@@ -126,8 +126,13 @@ class HeuristicPolicy:
 
     Per robot, one of three modes:
 
-    - **recover** (after ``collided``): back up, turn in place (further after repeated
-      collisions), drive straight on for a few steps, then resume.
+    - **recover** (after ``collided``), as ``recovery`` says. ``"turn"``: back up, turn in
+      place (further after repeated collisions), drive straight on for a few steps, then
+      resume. ``"face"``: with a target estimate (shared or remembered), move
+      ``FACE_STEPS`` steps straight away from the blocked direction (backward, or forward
+      if it was blocked while backing up) while turning toward the estimate, then resume
+      following; the camera keeps the target in view instead of turning away from it for
+      a dozen steps (without an estimate it recovers as ``"turn"`` does).
     - **search** (no shared estimate, none remembered): drive slowly forward while turning;
       each robot turns its own way with its own phase so the three sweep different places,
       and steers back toward the arena centre near the walls.
@@ -165,6 +170,8 @@ class HeuristicPolicy:
             camera's horizontal half field of view.
         heading_gain: Fraction of the heading error one step's turn command corrects, in
             (0, 1] (following, approaching and searching alike).
+        recovery: How to recover from a collision, one of :data:`RECOVERY_MODES`
+            (``"turn"``, the default, or ``"face"``; see above).
     """
 
     SEARCH_SPEED = 0.35  # normalised forward command while searching
@@ -188,6 +195,9 @@ class HeuristicPolicy:
     OBSTACLE_STOP_M = 0.75  # no forward move into the middle sectors blocked nearer than this
     TARGET_DEPTH_M = 0.4  # an obstacle on the estimate's bearing this much before it is it
     TARGET_BEARING_RAD = 0.2  # (within this bearing of the estimate)
+    RECOVERY_MODES = ("turn", "face")
+    FACE_STEPS = 3  # "face" recovery: steps moving away from the blocked direction,
+    FACE_SPEED = 0.5  # at this normalised speed
 
     def __init__(
         self,
@@ -196,6 +206,7 @@ class HeuristicPolicy:
         memory_steps: int = 20,
         view_fraction: float = 0.6,
         heading_gain: float = HEADING_GAIN,
+        recovery: str = "turn",
     ) -> None:
         for name, value, low in (
             ("standoff_m", standoff_m, 0.0),
@@ -211,6 +222,9 @@ class HeuristicPolicy:
             raise ValueError(f"heading_gain must be a number in (0, 1], got {heading_gain!r}")
         if not (isinstance(memory_steps, int) and memory_steps >= 0):
             raise ValueError(f"memory_steps must be an integer >= 0, got {memory_steps!r}")
+        if recovery not in self.RECOVERY_MODES:
+            raise ValueError(f"recovery must be one of {self.RECOVERY_MODES}, got {recovery!r}")
+        self.recovery = recovery
         self.standoff_m = float(standoff_m)
         self.mate_clearance_m = float(mate_clearance_m)
         self.memory_steps = memory_steps
@@ -250,6 +264,8 @@ class HeuristicPolicy:
         self._recovery: dict[str, list[np.ndarray]] = {a: [] for a in self._agents}
         self._strikes: dict[str, list[int]] = {a: [] for a in self._agents}
         self._memory: dict[str, tuple[float, float, int] | None] = {a: None for a in self._agents}
+        # "face" recovery per robot: (steps left, direction of the move: -1 back, +1 forward)
+        self._facing: dict[str, tuple[int, float]] = {}
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         c = env.config
@@ -276,11 +292,24 @@ class HeuristicPolicy:
     # -- one robot ---------------------------------------------------------------
     def _act_one(self, agent: str, j: int, o: np.ndarray) -> np.ndarray:
         if o[INDEX["collided"]] > 0.5:
-            self._start_recovery(agent, backing=o[INDEX["last_speed"]] < 0)
+            backing = bool(o[INDEX["last_speed"]] < 0)
+            if self.recovery == "face" and self._target_in_own_frame(agent, o) is not None:
+                self._recovery[agent] = []
+                self._facing[agent] = (self.FACE_STEPS, 1.0 if backing else -1.0)
+            else:
+                self._facing.pop(agent, None)
+                self._start_recovery(agent, backing=backing)
         plan = self._recovery.setdefault(agent, [])
         if plan:
             return plan.pop(0).copy()  # the plan repeats one array object
         target = self._target_in_own_frame(agent, o)
+        facing = self._facing.pop(agent, None)
+        if facing is not None:
+            steps, direction = facing
+            if steps > 1:
+                self._facing[agent] = (steps - 1, direction)
+            turn = 0.0 if target is None else self._turn_command(target[1])
+            return _action(self.FACE_SPEED * direction, turn)
         if target is not None:
             return self._follow(o, *target)
         if o[INDEX["cand_visible"]] > 0.5 and o[INDEX["cand_score"]] >= self.APPROACH_MIN_SCORE:

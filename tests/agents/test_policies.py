@@ -270,6 +270,35 @@ def test_heuristic_backs_up_after_a_collision_then_turns():
     assert any(a[0] == 0.0 and a[1] != 0.0 for a in later)  # turning in place
 
 
+def test_heuristic_face_recovery_keeps_turning_toward_the_estimate():
+    """recovery="face": blocked while following an estimate 30 degrees to the left, the
+    robot moves FACE_STEPS steps backward at FACE_SPEED with the turn command of the
+    estimate's bearing (hand-computed: 0.6 * bearing / 0.15 rad), then follows again."""
+    policy = _heuristic(recovery="face")
+    bearing = math.radians(30.0)
+    fields = _estimate_fields(2.0, bearing)
+    turn = min(1.0, 0.6 * bearing / (1.5 * 0.1))
+    first = policy.act({"robot_0": _obs(collided=1.0, **fields)})["robot_0"]
+    np.testing.assert_allclose(first, [-0.5, turn], rtol=1e-6)
+    rest = [policy.act({"robot_0": _obs(**fields)})["robot_0"] for _ in range(3)]
+    for action in rest[:2]:
+        np.testing.assert_allclose(action, [-0.5, turn], rtol=1e-6)
+    follow = _heuristic().act({"robot_0": _obs(**fields)})["robot_0"]
+    np.testing.assert_array_equal(rest[2], follow)  # the fourth step follows as before
+    # Blocked while backing up: the obstacle is behind, so it moves forward instead.
+    backing = policy.act({"robot_0": _obs(collided=1.0, last_speed=-0.5, **fields)})["robot_0"]
+    np.testing.assert_allclose(backing, [0.5, turn], rtol=1e-6)
+
+
+def test_heuristic_face_recovery_without_an_estimate_is_the_turn_recovery():
+    face, turn = _heuristic(recovery="face"), _heuristic()
+    steps = [_obs(collided=1.0)] + [_obs()] * 12
+    for o in steps:
+        np.testing.assert_array_equal(
+            face.act({"robot_0": o})["robot_0"], turn.act({"robot_0": o})["robot_0"]
+        )
+
+
 def test_heuristic_is_deterministic_and_valid_in_the_env():
     env = envs.parallel_env("clear", max_cycles=8)
     try:
@@ -301,6 +330,8 @@ def test_heuristic_rejects_bad_parameters():
     for gain in (0.0, 1.5, float("nan"), True):
         with pytest.raises(ValueError, match=r"heading_gain must be a number in \(0, 1\]"):
             HeuristicPolicy(heading_gain=gain)
+    with pytest.raises(ValueError, match=r"recovery must be one of \('turn', 'face'\), got 'back'"):
+        HeuristicPolicy(recovery="back")
 
 
 @pytest.mark.parametrize("gain", [0.15, 0.3, 0.6])
