@@ -31,6 +31,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from envs.observations import FREE_COLUMNS, FREE_MAX_RANGE_M, FREE_SECTORS, INDEX
+from perception.checks import check_number
 
 Observations = Mapping[str, np.ndarray]
 Actions = dict[str, np.ndarray]
@@ -208,20 +209,15 @@ class HeuristicPolicy:
         heading_gain: float = HEADING_GAIN,
         recovery: str = "turn",
     ) -> None:
-        for name, value, low in (
-            ("standoff_m", standoff_m, 0.0),
-            ("mate_clearance_m", mate_clearance_m, 0.0),
-            ("view_fraction", view_fraction, 0.0),
+        for name, value, high in (
+            ("standoff_m", standoff_m, math.inf),
+            ("mate_clearance_m", mate_clearance_m, math.inf),
+            ("view_fraction", view_fraction, 1),
+            ("heading_gain", heading_gain, 1),
         ):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > low):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
-        if view_fraction > 1.0:
-            raise ValueError(f"view_fraction must be in (0, 1], got {view_fraction!r}")
-        ok = isinstance(heading_gain, (int, float)) and not isinstance(heading_gain, bool)
-        if not (ok and math.isfinite(heading_gain) and 0.0 < heading_gain <= 1.0):
-            raise ValueError(f"heading_gain must be a number in (0, 1], got {heading_gain!r}")
-        if not (isinstance(memory_steps, int) and memory_steps >= 0):
-            raise ValueError(f"memory_steps must be an integer >= 0, got {memory_steps!r}")
+            # (policy options are saved to JSON as a residual's prior_options)
+            check_number(name, value, 0, high, low_open=True, numpy_scalars=False)
+        check_number("memory_steps", memory_steps, 0, math.inf, integer=True, numpy_scalars=False)
         if recovery not in self.RECOVERY_MODES:
             raise ValueError(f"recovery must be one of {self.RECOVERY_MODES}, got {recovery!r}")
         self.recovery = recovery

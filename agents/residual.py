@@ -24,7 +24,6 @@ This module imports neither SB3 nor torch (VecEnv workers import it).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -33,6 +32,7 @@ import numpy as np
 
 from agents.policies import HeuristicPolicy
 from envs import observations as obs_table
+from perception.checks import check_number
 
 PRIORS = ("none", "heuristic")
 """Allowed values of ``--prior``: no prior (the network's action is the command) or the
@@ -78,9 +78,7 @@ def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared", options: 
         raise ValueError(f"prior must be one of {list(PRIORS)}, got {prior!r}")
     if prior != "none" and mode != "shared":
         raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
-    ok = isinstance(residual_scale, (int, float)) and not isinstance(residual_scale, bool)
-    if not ok or not (math.isfinite(residual_scale) and 0.0 < residual_scale <= 2.0):
-        raise ValueError(f"residual_scale must be a number in (0, 2], got {residual_scale!r}")
+    check_number("residual_scale", residual_scale, 0, 2, low_open=True, numpy_scalars=False)
     if check_prior_options(options) and prior == "none":
         raise ValueError(f"prior options need prior 'heuristic', got {prior!r}")
 

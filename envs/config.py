@@ -12,6 +12,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from perception.checks import check_number
+
 REWARD_MODES = ("visibility", "confidence", "contribution")
 LIGHT_MODES = ("fixed", "per_episode", "per_camera")
 LAYOUTS = ("random", "paper")
@@ -21,18 +23,8 @@ FUSION_MODES = ("adaptive", "fixed", "single", "hog", "hs")
 def _check_range(
     name: str, value: Any, low: float, high: float, *, integer: bool = False, low_open: bool = False
 ) -> None:
-    """Raise a ValueError naming ``name`` unless ``low <= value <= high`` (finite)."""
-    kind = "an integer" if integer else "a number"
-    if integer:
-        ok_type = isinstance(value, int) and not isinstance(value, bool)
-    else:
-        ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if not ok_type or (not integer and not math.isfinite(value)):
-        raise ValueError(f"{name} must be {kind} in [{low}, {high}], got {value!r}")
-    below = value <= low if low_open else value < low
-    if below or value > high:
-        bracket = "(" if low_open else "["
-        raise ValueError(f"{name} must be in {bracket}{low}, {high}], got {value!r}")
+    """:func:`perception.checks.check_number` without numpy scalars (configs go to JSON)."""
+    check_number(name, value, low, high, integer=integer, low_open=low_open, numpy_scalars=False)
 
 
 def _check_interval(name: str, value: Any, low: float, high: float) -> None:

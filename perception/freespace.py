@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from perception._checks import check_number
+from perception.checks import check_number
 from perception.features import floor_colour
 
 __all__ = ["FreeSpace", "FreeSpaceConfig"]

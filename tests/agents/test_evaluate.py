@@ -201,7 +201,7 @@ def test_policy_options_reach_the_policy_and_the_json(capsys, tmp_path):
     "policy, option, message",
     [
         ("heuristic", "foo=1", "--policy-option: policy options ['foo'] do not fit 'heuristic'"),
-        ("heuristic", "standoff_m=-1", "standoff_m must be a positive number, got -1"),
+        ("heuristic", "standoff_m=-1", "standoff_m must be a number in (0, inf], got -1"),
         ("heuristic", "standoff_m", "--policy-option must be NAME=VALUE"),
         ("random", "seed=1", "policy options ['seed'] do not fit 'random'"),
     ],

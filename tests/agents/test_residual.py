@@ -46,7 +46,7 @@ def test_bad_prior_or_scale_is_named(prior, scale, message):
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"standoff_m": 0.0}, r"prior option: standoff_m must be a positive number, got 0.0"),
+        ({"standoff_m": 0.0}, r"prior option: standoff_m must be a number in \(0, inf\], got 0.0"),
         ({"heading_gain": 2.0}, r"prior option: heading_gain must be a number in \(0, 1\]"),
         ({"stand_off": 0.7}, r"prior options \['stand_off'\] do not fit HeuristicPolicy"),
         ([("standoff_m", 0.7)], "prior_options must be a mapping"),
@@ -257,7 +257,7 @@ def test_prior_option_flags(tmp_path, capsys):
         )
     base = ["--timesteps", "96", "--out", str(tmp_path / "cli"), "--prior", "heuristic"]
     for options, message in (
-        (["standoff_m=0"], "--prior-option: prior option: standoff_m must be a positive number"),
+        (["standoff_m=0"], "--prior-option: prior option: standoff_m must be a number in (0, inf]"),
         (["standoff_m"], "--prior-option must be NAME=VALUE with NAME a Python identifier"),
         (["standoff_m=1", "standoff_m=2"], "--prior-option 'standoff_m' is given twice"),
     ):
@@ -282,7 +282,7 @@ def test_metadata_without_a_prior_reads_as_none(tmp_path):
     assert read["prior_options"] == {}
     meta["prior_options"] = {"standoff_m": -1}
     learned.write_policy_meta(tmp_path, meta)
-    with pytest.raises(ValueError, match="standoff_m must be a positive number, got -1"):
+    with pytest.raises(ValueError, match=r"standoff_m must be a number in \(0, inf\], got -1"):
         learned.read_policy_meta(tmp_path / "model.zip")
     meta["prior"] = "oracle"
     learned.write_policy_meta(tmp_path, meta)

@@ -1,4 +1,4 @@
-"""The shared number check of the perception configs."""
+"""The project's one number check (perception configs, EnvConfig, agents options)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from perception import FreeSpaceConfig, KCFConfig
-from perception._checks import check_number
+from perception.checks import check_number
 from perception.proposals import ProposalConfig
 
 
@@ -48,3 +48,39 @@ def test_every_config_uses_it():
     # numpy integers are stored as Python ints (OpenCV takes them as plain scalars)
     config = ProposalConfig(hue_bins=np.int64(6))
     assert type(config.hue_bins) is int and config == ProposalConfig()
+
+
+@pytest.mark.parametrize("value", [np.int64(2), np.float32(1.5), np.int32(1)])
+def test_numpy_scalars_are_refused_where_they_would_not_go_to_json(value):
+    check_number("padding", value, 0.5, 4.0)  # perception's configs take them
+    with pytest.raises(ValueError, match=r"^padding must be a number in \[0.5, 4.0\], got "):
+        check_number("padding", value, 0.5, 4.0, numpy_scalars=False)
+    check_number("padding", np.float64(1.5), 0.5, 4.0, numpy_scalars=False)  # a Python float
+
+
+def test_one_rule_for_envs_and_agents():
+    """EnvConfig, the heuristic's parameters and the residual scale use the same check:
+    the same message shape, numpy integers refused, booleans refused."""
+    from agents.policies import HeuristicPolicy
+    from agents.residual import check_prior
+    from envs import EnvConfig
+
+    with pytest.raises(
+        ValueError, match=r"^max_cycles must be an integer in \[1, 1000000\], got 0$"
+    ):
+        EnvConfig(max_cycles=0)
+    with pytest.raises(ValueError, match=r"^max_cycles must be an integer in \[1, 1000000\]"):
+        EnvConfig(max_cycles=np.int64(5))
+    with pytest.raises(
+        ValueError, match=r"^memory_steps must be an integer in \[0, inf\], got True$"
+    ):
+        HeuristicPolicy(memory_steps=True)
+    with pytest.raises(ValueError, match=r"^standoff_m must be a number in \(0, inf\], got True$"):
+        HeuristicPolicy(standoff_m=True)
+    with pytest.raises(ValueError, match=r"^residual_scale must be a number in \(0, 2\], got 3$"):
+        check_prior("heuristic", 3)
+
+
+def test_an_integer_too_large_for_a_float_is_out_of_range():
+    with pytest.raises(ValueError, match=r"^max_cycles must be an integer in \[1, 1000\]"):
+        check_number("max_cycles", 10**400, 1, 1000, integer=True)

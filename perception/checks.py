@@ -1,0 +1,47 @@
+"""The project's one number check: one rule and one message for every config and option.
+
+``check_number("padding", 0.2, 0.5, 4.0)`` raises
+``ValueError("padding must be a number in [0.5, 4.0], got 0.2")``.
+
+Perception's configs, ``envs.EnvConfig`` and the options of ``agents`` (the heuristic's
+parameters, the residual scale) all use it. Configs and options that are written to JSON
+(``EnvConfig``, a policy's ``prior_options``) pass ``numpy_scalars=False``: a numpy
+integer or ``float32`` is refused there, since ``json`` cannot write it (``np.float64``
+is a Python ``float`` and passes).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def check_number(
+    name: str,
+    value: object,
+    low: float,
+    high: float,
+    *,
+    low_open: bool = False,
+    integer: bool = False,
+    numpy_scalars: bool = True,
+) -> None:
+    """Raise ``ValueError`` naming ``name``, the range and ``value`` unless ``value`` is a
+    finite number (an integer if ``integer``; numpy scalars count if ``numpy_scalars``,
+    booleans never) in ``[low, high]``, or ``(low, high]`` if ``low_open``."""
+    if integer:
+        kinds: tuple[type, ...] = (int, np.integer) if numpy_scalars else (int,)
+    else:
+        kinds = (int, float, np.integer, np.floating) if numpy_scalars else (int, float)
+    ok = isinstance(value, kinds) and not isinstance(value, (bool, np.bool_))
+    if ok:
+        try:
+            v = float(value)  # type: ignore[arg-type]
+        except OverflowError:  # an int too large for a float is out of any range here
+            v = math.inf
+        ok = math.isfinite(v) and (low < v if low_open else low <= v) and v <= high
+    if not ok:
+        kind = "an integer" if integer else "a number"
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must be {kind} in {bracket}{low}, {high}], got {value!r}")
