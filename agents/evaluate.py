@@ -52,6 +52,7 @@ from agents.metrics import METRIC_KEYS, EpisodeAccumulator, EpisodeTotals, summa
 from agents.plots import write_plots
 from agents.policies import Policy, make_policy, parse_options, policy_names
 from envs.config import FUSION_MODES
+from perception.checks import check_choice
 
 FEATURE_NAMES = ("hog", "hs")  # column order of info["fusion"]["feature_weights"]
 
@@ -135,10 +136,8 @@ def check_arguments(
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     if not (isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0):
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-    if fusion not in FUSION_MODES:
-        raise ValueError(f"fusion must be one of {list(FUSION_MODES)}, got {fusion!r}")
-    if scenario not in envs.SCENARIOS:
-        raise ValueError(f"scenario must be one of {list(envs.SCENARIOS)}, got {scenario!r}")
+    check_choice("fusion", fusion, FUSION_MODES)
+    check_choice("scenario", scenario, envs.SCENARIOS)
     overrides = dict(env_overrides or {})
     overrides["fusion_mode"] = fusion
     if max_cycles is not None:

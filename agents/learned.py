@@ -44,6 +44,7 @@ from agents.residual import (
     policy_obs_size,
 )
 from envs import observations as obs_table
+from perception.checks import check_choice
 
 MODES = ("shared", "central")
 META_NAME = "policy_meta.json"
@@ -64,8 +65,7 @@ def policy_meta(
 ) -> dict[str, Any]:
     """The ``policy_meta.json`` content for a policy trained in ``mode`` on ``scenario``
     (with ``prior``: see ``agents.residual``)."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+    check_choice("mode", mode, MODES)
     check_prior(prior, residual_scale, mode, prior_options)
     return {
         "format": META_FORMAT,
@@ -222,8 +222,7 @@ class LearnedPolicy:
     """
 
     def __init__(self, model: Any, mode: str, meta: Mapping[str, Any] | None = None) -> None:
-        if mode not in MODES:
-            raise ValueError(f"mode must be one of {list(MODES)}, got {mode!r}")
+        check_choice("mode", mode, MODES)
         self.model = model
         self.mode = mode
         self.meta = dict(meta) if meta is not None else {}

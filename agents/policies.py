@@ -31,7 +31,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from envs.observations import FREE_COLUMNS, FREE_MAX_RANGE_M, FREE_SECTORS, INDEX
-from perception.checks import check_number
+from perception.checks import check_choice, check_number
 
 Observations = Mapping[str, np.ndarray]
 Actions = dict[str, np.ndarray]
@@ -147,20 +147,19 @@ class HeuristicPolicy:
       differ, stay clear of teammates and of the obstacles the camera sees ahead, and keep
       the estimate within the camera's view.
 
-    The follow mode builds a desired velocity in the robot's own frame from three parts:
-    radial (toward/away from the estimate to reach ``standoff_m``), tangential (around the
-    estimate, away from teammates that are less than 120 degrees away in angle around it,
-    so the three settle about 120 degrees apart), teammate repulsion (closer than
+    The follow mode builds a desired velocity in the robot's own frame from three parts: radial
+    (toward/away from the estimate to reach ``standoff_m``), tangential (around the estimate,
+    away from teammates that are less than ``slot_spacing_deg`` (default 120) away in angle
+    around it, so the three settle about that far apart), teammate repulsion (closer than
     ``mate_clearance_m``) and obstacle repulsion: every image sector whose free range
-    (``free_range_k``, the floor seen ahead) is under ``OBSTACLE_CLEARANCE_M`` pushes away
-    from the obstacle's foot, except a sector on the estimate's bearing whose obstacle is
-    no nearer than ``TARGET_DEPTH_M`` before it (that is the target). No forward move is made
-    while the two middle sectors are blocked closer than ``OBSTACLE_STOP_M`` (other than by
-    the target). A unicycle cannot move sideways, so it drives along that velocity
-    forward or backward, whichever keeps the estimate closer to straight ahead, with the
-    heading clamped to within ``view_fraction`` of the camera's horizontal half field of
-    view from the estimate: the camera keeps seeing the target while the robot shuffles
-    around it.
+    (``free_range_k``, the floor seen ahead) is under ``OBSTACLE_CLEARANCE_M`` pushes away from
+    the obstacle's foot, except a sector on the estimate's bearing whose obstacle is no nearer
+    than ``TARGET_DEPTH_M`` before it (that is the target). No forward move is made while the
+    two middle sectors are blocked closer than ``OBSTACLE_STOP_M`` (other than by the target). A
+    unicycle cannot move sideways, so it drives along that velocity forward or backward,
+    whichever keeps the estimate closer to straight ahead, with the heading clamped to within
+    ``view_fraction`` of the camera's horizontal half field of view from the estimate: the
+    camera keeps seeing the target while the robot shuffles around it.
 
     Args:
         standoff_m: Preferred distance to the target estimate.
@@ -173,17 +172,24 @@ class HeuristicPolicy:
             (0, 1] (following, approaching and searching alike).
         recovery: How to recover from a collision, one of :data:`RECOVERY_MODES`
             (``"turn"``, the default, or ``"face"``; see above).
+        slot_spacing_deg: Angle around the estimate, in (0, 180] degrees, below which a
+            teammate pushes the robot tangentially (120: the three settle evenly around
+            the target; smaller: they gather on one side, mostly behind the target they
+            follow, still ``mate_clearance_m`` apart).
+        search_turn: Normalised turn command while searching, in (0, 1] (modulated by
+            +-50 %, so above 2/3 it reaches a full turn part of the time).
     """
 
     SEARCH_SPEED = 0.35  # normalised forward command while searching
-    SEARCH_TURN = 0.35  # normalised turn command while searching
+    SEARCH_TURN = 0.35  # default normalised turn command while searching
     RECOVER_BACK_STEPS = 3  # collision recovery: steps backing up,
     RECOVER_TURN_STEPS = 4  # steps turning in place per recent collision (0.15 rad each),
     RECOVER_MAX_TURN_STEPS = 20  # at most about half a turn,
     RECOVER_DETOUR_STEPS = 5  # then steps driving straight on before resuming
     STRIKE_WINDOW = 40  # collisions less than this many steps apart escalate the turn
     WALL_MARGIN = 0.8  # |self_x|, |self_y| beyond this (normalised) count as near a wall
-    SLOT_SPACING_RAD = 2.0 * math.pi / 3.0  # three robots, views 120 degrees apart
+    SEARCH_PHASE_RAD = 2.0 * math.pi / 3.0  # phase offset of the robots' search sweeps
+    SLOT_SPACING_DEG = 120.0  # default slot spacing: three robots, views 120 degrees apart
     RADIAL_GAIN = 0.8  # desired radial speed per metre of range error (1/s)
     TANGENTIAL_SPEED_MPS = 0.3  # tangential speed when a teammate is at the same angle
     REPULSION_SPEED_MPS = 0.4  # speed away from a teammate at zero distance
@@ -208,24 +214,30 @@ class HeuristicPolicy:
         view_fraction: float = 0.6,
         heading_gain: float = HEADING_GAIN,
         recovery: str = "turn",
+        slot_spacing_deg: float = SLOT_SPACING_DEG,
+        search_turn: float = SEARCH_TURN,
     ) -> None:
         for name, value, high in (
             ("standoff_m", standoff_m, math.inf),
             ("mate_clearance_m", mate_clearance_m, math.inf),
             ("view_fraction", view_fraction, 1),
             ("heading_gain", heading_gain, 1),
+            ("slot_spacing_deg", slot_spacing_deg, 180),
+            ("search_turn", search_turn, 1),
         ):
             # (policy options are saved to JSON as a residual's prior_options)
             check_number(name, value, 0, high, low_open=True, numpy_scalars=False)
         check_number("memory_steps", memory_steps, 0, math.inf, integer=True, numpy_scalars=False)
-        if recovery not in self.RECOVERY_MODES:
-            raise ValueError(f"recovery must be one of {self.RECOVERY_MODES}, got {recovery!r}")
+        check_choice("recovery", recovery, self.RECOVERY_MODES)
         self.recovery = recovery
         self.standoff_m = float(standoff_m)
         self.mate_clearance_m = float(mate_clearance_m)
         self.memory_steps = memory_steps
         self.view_fraction = float(view_fraction)
         self.heading_gain = float(heading_gain)
+        self.slot_spacing_deg = float(slot_spacing_deg)
+        self.slot_spacing_rad = math.radians(self.slot_spacing_deg)
+        self.search_turn = float(search_turn)
         self._agents: list[str] = []
         self.configure()
 
@@ -375,8 +387,8 @@ class HeuristicPolicy:
             return _action(speed, self._turn_command(to_centre))
         # Robot j sweeps one way (alternating) with its own phase, 120 degrees apart.
         direction = 1.0 if j % 2 == 0 else -1.0
-        phase = self.SLOT_SPACING_RAD * j
-        turn = direction * self.SEARCH_TURN * (1.0 + 0.5 * math.sin(0.05 * self._t + phase))
+        phase = self.SEARCH_PHASE_RAD * j
+        turn = direction * self.search_turn * (1.0 + 0.5 * math.sin(0.05 * self._t + phase))
         return _action(self.SEARCH_SPEED, turn)
 
     def _mates(self, o: np.ndarray) -> list[tuple[float, float]]:
@@ -405,11 +417,12 @@ class HeuristicPolicy:
         )
         vx, vy = radial * ux, radial * uy
         # Tangential: move away (in angle around the target) from teammates closer than the
-        # slot spacing; the push fades to 0 at 120 degrees, so three robots settle evenly.
+        # slot spacing; the push fades to 0 at the spacing (120 degrees by default, so three
+        # robots settle evenly).
         push = 0.0
         for mx, my in self._mates(o):
             delta = _wrap(own_angle - math.atan2(my - ty, mx - tx))
-            gap = max(0.0, self.SLOT_SPACING_RAD - abs(delta)) / self.SLOT_SPACING_RAD
+            gap = max(0.0, self.slot_spacing_rad - abs(delta)) / self.slot_spacing_rad
             push += (1.0 if delta >= 0 else -1.0) * gap
         push = float(np.clip(push, -1.0, 1.0))
         vx += self.TANGENTIAL_SPEED_MPS * push * ccw_x

@@ -32,7 +32,7 @@ import numpy as np
 
 from agents.policies import HeuristicPolicy
 from envs import observations as obs_table
-from perception.checks import check_number
+from perception.checks import check_choice, check_number
 
 PRIORS = ("none", "heuristic")
 """Allowed values of ``--prior``: no prior (the network's action is the command) or the
@@ -74,8 +74,7 @@ def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared", options: 
     prior's ``options`` (:func:`check_prior_options`), a prior used with a ``mode`` other
     than ``"shared"`` (a residual acts on one robot's command), or options without a
     prior."""
-    if prior not in PRIORS:
-        raise ValueError(f"prior must be one of {list(PRIORS)}, got {prior!r}")
+    check_choice("prior", prior, PRIORS)
     if prior != "none" and mode != "shared":
         raise ValueError(f"prior {prior!r} needs mode 'shared', got {mode!r}")
     check_number("residual_scale", residual_scale, 0, 2, low_open=True, numpy_scalars=False)

@@ -54,6 +54,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 import envs
 from agents.residual import DEFAULT_RESIDUAL_SCALE
 from agents.vec_worker import _COMMANDS, EnvFactory, _GroupRunner, _worker
+from perception.checks import check_choice
 
 # How long close() waits for a worker to exit before terminating it.
 CLOSE_TIMEOUT_S = 10.0
@@ -231,8 +232,7 @@ class MultiRobotVecEnv(VecEnv):
             methods = mp.get_all_start_methods()
             if start_method is None:
                 start_method = "forkserver" if "forkserver" in methods else "spawn"
-            if start_method not in methods:
-                raise ValueError(f"start_method must be one of {methods}, got {start_method!r}")
+            check_choice("start_method", start_method, methods)
             self.start_method: str | None = start_method
             ctx = mp.get_context(start_method)
             self._groups = [_RemoteGroup(ctx, self.factory, g, c) for g, c in enumerate(counts)]

@@ -94,6 +94,7 @@ from agents.central import CentralTrackingEnv
 from agents.policies import parse_options
 from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior, check_prior_options
 from envs.config import REWARD_MODES
+from perception.checks import check_choice
 
 MODES = learned.MODES
 EVAL_SEED_BASE = 900_000
@@ -373,10 +374,8 @@ def check_arguments(
     """
     if not (_is_int(timesteps) and timesteps >= 1):
         raise ValueError(f"--timesteps must be an integer >= 1, got {timesteps!r}")
-    if scenario not in envs.SCENARIOS:
-        raise ValueError(f"--scenario must be one of {list(envs.SCENARIOS)}, got {scenario!r}")
-    if mode not in MODES:
-        raise ValueError(f"--mode must be one of {list(MODES)}, got {mode!r}")
+    check_choice("--scenario", scenario, envs.SCENARIOS)
+    check_choice("--mode", mode, MODES)
     if not (_is_int(n_envs) and 1 <= n_envs <= 64):
         raise ValueError(f"--n-envs must be an integer in [1, 64], got {n_envs!r}")
     if not (_is_int(seed) and seed >= 0):
@@ -387,8 +386,7 @@ def check_arguments(
             f"{n_envs} (seeds from {EVAL_SEED_BASE} on are kept for evaluation), "
             f"got {seed}"
         )
-    if reward_mode not in REWARD_MODES:
-        raise ValueError(f"--reward-mode must be one of {list(REWARD_MODES)}, got {reward_mode!r}")
+    check_choice("--reward-mode", reward_mode, REWARD_MODES)
     for flag, value in (
         ("--eval-every", eval_every),
         ("--eval-episodes", eval_episodes),

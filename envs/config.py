@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from perception.checks import check_number
+from perception.checks import check_choice, check_number
 
 REWARD_MODES = ("visibility", "confidence", "contribution")
 LIGHT_MODES = ("fixed", "per_episode", "per_camera")
@@ -38,11 +38,6 @@ def _check_interval(name: str, value: Any, low: float, high: float) -> None:
     lo, hi = value
     if not (math.isfinite(lo) and math.isfinite(hi) and low <= lo <= hi <= high):
         raise ValueError(f"{name} must satisfy {low} <= min <= max <= {high}, got {value!r}")
-
-
-def _check_choice(name: str, value: Any, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")
 
 
 def _check_rgb(name: str, value: Any) -> None:
@@ -142,7 +137,7 @@ class EnvConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str):
             raise ValueError(f"scenario must be a string, got {self.scenario!r}")
-        _check_choice("layout", self.layout, LAYOUTS)
+        check_choice("layout", self.layout, LAYOUTS)
         _check_range("max_cycles", self.max_cycles, 1, 1_000_000, integer=True)
         _check_range("dt_s", self.dt_s, 0.0, 1.0, low_open=True)
         _check_range("arena_x_m", self.arena_x_m, 3.0, 50.0)
@@ -183,13 +178,13 @@ class EnvConfig:
         )
         _check_range("near_twin_hue_offset_deg", self.near_twin_hue_offset_deg, 3.0, 90.0)
         _check_range("lookalike_speed_mps", self.lookalike_speed_mps, 0.0, 3.0)
-        _check_choice("light_mode", self.light_mode, LIGHT_MODES)
+        check_choice("light_mode", self.light_mode, LIGHT_MODES)
         _check_interval("light_ambient_range", self.light_ambient_range, 0.0, 1.0)
         _check_interval("light_diffuse_range", self.light_diffuse_range, 0.0, 1.0)
         _check_interval("light_specular_range", self.light_specular_range, 0.0, 1.0)
         _check_range("light_tint_max", self.light_tint_max, 0.0, 0.9)
         _check_interval("light_elevation_range_deg", self.light_elevation_range_deg, 0.0, 90.0)
-        _check_choice("reward_mode", self.reward_mode, REWARD_MODES)
+        check_choice("reward_mode", self.reward_mode, REWARD_MODES)
         _check_range("collision_penalty", self.collision_penalty, 0.0, 100.0)
         _check_range("false_lock_penalty", self.false_lock_penalty, 0.0, 100.0)
         if self.model_dir is not None and not isinstance(self.model_dir, str):
@@ -199,7 +194,7 @@ class EnvConfig:
             )
         _check_range("blas_threads", self.blas_threads, 0, 256, integer=True)
         _check_range("opencv_threads", self.opencv_threads, 0, 256, integer=True)
-        _check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
+        check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)
         _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)

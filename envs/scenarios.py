@@ -22,6 +22,7 @@ from envs.layout import (
     _hue_shift,
     _object_shape,
 )
+from perception.checks import check_choice
 
 _LOOKALIKES = dict(num_shape_twins=3, num_colour_twins=3, num_near_twins=2, num_moving_lookalikes=3)
 _OCCLUDERS = dict(num_boxes=3, num_pillars=3, num_wall_segments=2)
@@ -39,8 +40,7 @@ SCENARIOS = tuple(PRESETS)
 
 def make_config(scenario: str = "hard", **overrides: Any) -> EnvConfig:
     """The preset ``scenario`` with ``overrides`` applied."""
-    if scenario not in PRESETS:
-        raise ValueError(f"scenario must be one of {list(SCENARIOS)}, got {scenario!r}")
+    check_choice("scenario", scenario, SCENARIOS)
     return PRESETS[scenario].replace(**overrides)
 
 

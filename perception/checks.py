@@ -1,7 +1,9 @@
-"""The project's one number check: one rule and one message for every config and option.
+"""The project's value checks: one rule and one message for every config and option.
 
 ``check_number("padding", 0.2, 0.5, 4.0)`` raises
-``ValueError("padding must be a number in [0.5, 4.0], got 0.2")``.
+``ValueError("padding must be a number in [0.5, 4.0], got 0.2")``;
+``check_choice("mode", "solo", ("shared", "central"))`` raises
+``ValueError("mode must be one of ['shared', 'central'], got 'solo'")``.
 
 Perception's configs, ``envs.EnvConfig`` and the options of ``agents`` (the heuristic's
 parameters, the residual scale) all use it. Configs and options that are written to JSON
@@ -45,3 +47,10 @@ def check_number(
         kind = "an integer" if integer else "a number"
         bracket = "(" if low_open else "["
         raise ValueError(f"{name} must be {kind} in {bracket}{low}, {high}], got {value!r}")
+
+
+def check_choice(name: str, value: object, allowed: tuple[str, ...] | list[str]) -> None:
+    """Raise ``ValueError`` naming ``name``, the allowed values and ``value`` unless
+    ``value`` is one of ``allowed``."""
+    if not (isinstance(value, str) and value in allowed):
+        raise ValueError(f"{name} must be one of {list(allowed)}, got {value!r}")

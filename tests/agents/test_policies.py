@@ -236,6 +236,33 @@ def test_heuristic_spreads_around_the_target():
     assert policy.max_view_offset_rad < math.radians(37.0)
 
 
+def test_heuristic_slot_spacing_sets_how_far_round_the_target_a_teammate_pushes():
+    """At the stand-off (3 m, straight ahead: no radial move), teammate 1 stands 90 degrees
+    round the target and teammate 2 opposite (180 degrees, no push for any spacing).
+    Spacing 120: push (120 - 90) / 120 = 0.25, a tangential 0.075 m/s, i.e. sideways, so
+    speed 0 and the heading clamped at the view limit (0.6 * 0.656 rad, a full turn
+    command). Spacing 60: no push, no desired velocity: the robot holds still."""
+    fields = _estimate_fields(3.0, 0.0, spread_mates=False)
+    fields.update(mate1_dx=0.3, mate1_dy=0.3, mate2_dx=0.6, mate2_dy=0.0)  # (3, 3), (6, 0) m
+    spread = _heuristic(standoff_m=3.0).act({"robot_0": _obs(**fields)})["robot_0"]
+    assert spread[0] == pytest.approx(0.0, abs=1e-6) and abs(spread[1]) == pytest.approx(1.0)
+    gathered = _heuristic(standoff_m=3.0, slot_spacing_deg=60.0)
+    np.testing.assert_array_equal(gathered.act({"robot_0": _obs(**fields)})["robot_0"], [0, 0])
+    # 120 degrees is the default and the old constant (2 pi / 3 exactly).
+    assert _heuristic().slot_spacing_rad == 2.0 * math.pi / 3.0
+
+
+def test_heuristic_search_turn_sets_the_search_sweep():
+    """First step without an estimate: robot 0 turns +search_turn (phase 0), robot 1
+    -search_turn * (1 + 0.5 sin(120 degrees)), clipped to -1; both at the search speed."""
+    actions = _heuristic(search_turn=0.5).act({a: _obs() for a in AGENTS})
+    np.testing.assert_allclose(actions["robot_0"], [0.35, 0.5], rtol=1e-6)
+    turn_1 = -0.5 * (1.0 + 0.5 * math.sin(2.0 * math.pi / 3.0))
+    np.testing.assert_allclose(actions["robot_1"], [0.35, turn_1], rtol=1e-6)
+    fast = _heuristic(search_turn=1.0).act({a: _obs() for a in AGENTS})
+    np.testing.assert_allclose(fast["robot_1"], [0.35, -1.0], rtol=1e-6)
+
+
 def test_heuristic_searches_differently_per_robot_without_estimate():
     actions = _heuristic().act({a: _obs() for a in AGENTS})
     turns = [actions[a][1] for a in AGENTS]
@@ -330,8 +357,14 @@ def test_heuristic_rejects_bad_parameters():
     for gain in (0.0, 1.5, float("nan"), True):
         with pytest.raises(ValueError, match=r"heading_gain must be a number in \(0, 1\]"):
             HeuristicPolicy(heading_gain=gain)
-    with pytest.raises(ValueError, match=r"recovery must be one of \('turn', 'face'\), got 'back'"):
+    with pytest.raises(ValueError, match=r"recovery must be one of \['turn', 'face'\], got 'back'"):
         HeuristicPolicy(recovery="back")
+    for value in (0.0, 181.0):
+        with pytest.raises(ValueError, match=r"slot_spacing_deg must be a number in \(0, 180\]"):
+            HeuristicPolicy(slot_spacing_deg=value)
+    for value in (0.0, 1.5, False):
+        with pytest.raises(ValueError, match=r"search_turn must be a number in \(0, 1\]"):
+            HeuristicPolicy(search_turn=value)
 
 
 @pytest.mark.parametrize("gain", [0.15, 0.3, 0.6])

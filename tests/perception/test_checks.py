@@ -1,4 +1,4 @@
-"""The project's one number check (perception configs, EnvConfig, agents options)."""
+"""The project's value checks (perception configs, EnvConfig, agents options)."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from perception import FreeSpaceConfig, KCFConfig
-from perception.checks import check_number
+from perception.checks import check_choice, check_number
 from perception.proposals import ProposalConfig
 
 
@@ -84,3 +84,33 @@ def test_one_rule_for_envs_and_agents():
 def test_an_integer_too_large_for_a_float_is_out_of_range():
     with pytest.raises(ValueError, match=r"^max_cycles must be an integer in \[1, 1000\]"):
         check_number("max_cycles", 10**400, 1, 1000, integer=True)
+
+
+def test_choices_name_the_field_the_allowed_values_and_the_value():
+    check_choice("mode", "shared", ("shared", "central"))
+    for value in ("solo", None, 1, ["shared"]):
+        with pytest.raises(
+            ValueError, match=r"^mode must be one of \['shared', 'central'\], got "
+        ) as caught:
+            check_choice("mode", value, ("shared", "central"))
+        assert str(caught.value).endswith(repr(value))
+
+
+def test_one_choice_message_for_envs_and_agents():
+    """EnvConfig, the scenarios, the heuristic, the residual prior and evaluate all give
+    the same message shape (a list of the allowed values)."""
+    from agents.evaluate import check_arguments
+    from agents.policies import HeuristicPolicy
+    from agents.residual import check_prior
+    from envs import EnvConfig, make_config
+
+    cases = [
+        (lambda: EnvConfig(light_mode="dark"), "light_mode", "'dark'"),
+        (lambda: make_config("moon"), "scenario", "'moon'"),
+        (lambda: HeuristicPolicy(recovery="back"), "recovery", "'back'"),
+        (lambda: check_prior("learned", 0.5), "prior", "'learned'"),
+        (lambda: check_arguments("heuristic", "hard", 1, 0, "vote", None), "fusion", "'vote'"),
+    ]
+    for call, name, got in cases:
+        with pytest.raises(ValueError, match=rf"^{name} must be one of \[.*\], got {got}$"):
+            call()
