@@ -6,7 +6,10 @@
 ``ValueError("mode must be one of ['shared', 'central'], got 'solo'")``.
 
 Perception's configs, ``envs.EnvConfig`` and the options of ``agents`` (the heuristic's
-parameters, the residual scale) all use it. Configs and options that are written to JSON
+parameters, the residual scale) all use ``check_number``; ``EnvConfig``, the scenarios and
+``agents`` (the heuristic's recovery, the residual prior, evaluate, train, the VecEnv's
+start method) use ``check_choice`` (``fusion`` keeps its own mode check: it imports no other
+package of the project). Configs and options that are written to JSON
 (``EnvConfig``, a policy's ``prior_options``) pass ``numpy_scalars=False``: a numpy
 integer or ``float32`` is refused there, since ``json`` cannot write it (``np.float64``
 is a Python ``float`` and passes).
