@@ -334,8 +334,13 @@ class MultiRobotTrackingEnv(ParallelEnv):
             world.camera.model,
             [f.pose for f in self._frames],
         )
+        # (perception's boxes, scores in [-1, 1], ground points, tracked rows and
+        # confidences meet RobotMeasurement's rules by construction: no checks per step;
+        # tests/envs check them on the env's own steps)
         robot_measurements = [
-            RobotMeasurement(m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence)
+            RobotMeasurement._unchecked(
+                m.boxes, m.scores, ground, m.tracked_index, m.tracking_confidence
+            )
             for m, ground in zip(self._measurements, grounds, strict=True)
         ]
         self._fused = out = self._fusion.step(robot_measurements)

@@ -218,21 +218,21 @@ class World:
         pts = self.target_sample_points()
         cfg, camera = self.cfg, self.camera
         uv, depth = project_points_many(pts, camera.model, [f.pose for f in frames])
+        # (NaN pixels of points behind a camera compare False)
         in_view = (
             (depth > cfg.near_m)
             & (depth < cfg.far_m)
-            & (uv[..., 0] >= 0)
-            & (uv[..., 0] < camera.width)
-            & (uv[..., 1] >= 0)
-            & (uv[..., 1] < camera.height)
+            & (uv >= 0.0).all(axis=2)
+            & (uv < (camera.width, camera.height)).all(axis=2)
         )
         visible = np.zeros(len(frames))
         target_id = self.body_ids[0]
+        # pixel (row i, column j) covers [j, j + 1) x [i, i + 1); points out of view read
+        # pixel (0, 0) and are masked out
+        pixels = np.where(in_view[..., None], uv, 0.0).astype(np.intp)
         for k in np.flatnonzero(in_view.any(axis=1)).tolist():
-            # pixel (row i, column j) covers [j, j + 1) x [i, i + 1)
-            cols = uv[k, in_view[k], 0].astype(np.intp)
-            rows = uv[k, in_view[k], 1].astype(np.intp)
-            visible[k] = np.count_nonzero(frames[k].seg[rows, cols] == target_id)
+            on_target = frames[k].seg[pixels[k, :, 1], pixels[k, :, 0]] == target_id
+            visible[k] = np.count_nonzero(on_target & in_view[k])
         return visible / len(pts)
 
     def close(self) -> None:

@@ -266,6 +266,33 @@ class RobotMeasurement:
         object.__setattr__(self, "tracking_confidence", float(confidence))
 
     @classmethod
+    def _unchecked(
+        cls,
+        boxes: FloatArray,
+        feature_scores: FloatArray,
+        ground_xy: FloatArray,
+        tracked_index: int | None,
+        tracking_confidence: float,
+    ) -> RobotMeasurement:
+        """A measurement of arrays that already meet every rule of the class (float64,
+        shapes, ranges; ``tracked_index`` an int or None, ``tracking_confidence`` a float),
+        as the env's perception makes them, without the checks and copies of
+        ``__post_init__``: they cost more than the fusion step's arithmetic. The arrays
+        are kept as read-only views; the caller must not change them afterwards."""
+        self = object.__new__(cls)
+        for name, array in (
+            ("boxes", boxes),
+            ("feature_scores", feature_scores),
+            ("ground_xy", ground_xy),
+        ):
+            view = array.view()
+            view.setflags(write=False)
+            object.__setattr__(self, name, view)
+        object.__setattr__(self, "tracked_index", tracked_index)
+        object.__setattr__(self, "tracking_confidence", tracking_confidence)
+        return self
+
+    @classmethod
     def empty(cls, num_features: int = 2) -> RobotMeasurement:
         """A robot that sees no candidate (and does not track)."""
         return cls(np.zeros((0, 4)), np.zeros((0, num_features)), np.zeros((0, 2)))

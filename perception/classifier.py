@@ -56,27 +56,6 @@ _MODEL_KEYS = (
 )
 # Keys a model file may lack (files written before the key existed): their default values.
 _OPTIONAL_KEYS = {"margin_cap": math.inf}
-# Batches of at most this many rows multiply the landmark matrix two rows at a time (see
-# ``_landmark_product``).
-_PAIRWISE_MAX_ROWS = 8
-
-
-def _landmark_product(x: NDArray[Any], marks_t: NDArray[Any]) -> NDArray[Any]:
-    """``x @ marks_t`` for the kernel map, ``x`` (N, D) and ``marks_t`` (D, M).
-
-    NumPy's BLAS (OpenBLAS) pays a large fixed cost per matrix product of 3 or more rows
-    against the shipped HOG landmarks (1260 x 300, float32): about 110 us for 3 to 8 rows,
-    but 18-26 us for 1 or 2 (one thread, development machine). One robot's frame has 2-6
-    candidates, so up to ``_PAIRWISE_MAX_ROWS`` rows are multiplied two at a time (3-6
-    rows: 45-70 us); bigger batches (the env scores its three robots' boxes together) take
-    one product. The results agree to float rounding."""
-    n = x.shape[0]
-    if n <= 2 or n > _PAIRWISE_MAX_ROWS:
-        return x @ marks_t
-    out = np.empty((n, marks_t.shape[1]), dtype=np.result_type(x, marks_t))
-    for i in range(0, n, 2):
-        np.matmul(x[i : i + 2], marks_t, out=out[i : i + 2])
-    return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -219,7 +198,7 @@ class LinearScoreModel:
             xa = xa.astype(np.float64, copy=False)
             marks_t, marks_sq = self._landmarks_t, self._landmark_sq
         sq = (xa * xa).sum(axis=1)[:, None] + marks_sq[None, :]
-        sq -= 2.0 * _landmark_product(xa, marks_t)
+        sq -= 2.0 * (xa @ marks_t)  # one product for the whole batch
         np.maximum(sq, 0.0, out=sq)
         sq *= -self.gamma
         return np.exp(sq, out=sq) @ self.weights + self.bias

@@ -271,9 +271,9 @@ def _hog_of_crops(
         return np.zeros((0, HOG_DIM), dtype=np.float32)
     win_w, win_h = HOG_WIN_SIZE
     b = _TILE_BORDER
-    tile_h = win_h + 2 * b
-    strip = np.empty((n * tile_h, win_w + 2 * b, 3), dtype=np.uint8)
-    resized = np.empty((win_h, win_w, 3), dtype=np.uint8)
+    tile_h, tile_w = win_h + 2 * b, win_w + 2 * b
+    strip = np.empty((n * tile_h, tile_w, 3), dtype=np.uint8)
+    tiles = strip.reshape(n, tile_h, tile_w, 3)  # a view: tile i is rows i * tile_h ...
     i = 0
     for image, bounds in crops:
         if not bounds:
@@ -288,23 +288,23 @@ def _hog_of_crops(
             else cv2.copyMakeBorder(image, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
         )
         for x0, y0, x1, y1 in windows:
+            # (OpenCV writes into the tile's interior, a strided view of the strip)
             cv2.resize(
                 source[y0 + pad : y1 + pad, x0 + pad : x1 + pad],
                 HOG_WIN_SIZE,
-                dst=resized,
+                dst=tiles[i, b : b + win_h, b : b + win_w],
                 interpolation=_HOG_RESIZE_INTERPOLATION,
             )
-            # strip rows of one tile are contiguous, so OpenCV writes straight into the strip
-            cv2.copyMakeBorder(
-                resized,
-                b,
-                b,
-                b,
-                b,
-                cv2.BORDER_REFLECT_101,
-                dst=strip[i * tile_h : (i + 1) * tile_h],
-            )
             i += 1
+    # Every tile's border at once, as cv2.BORDER_REFLECT_101 makes it (the border pixel k
+    # away from the edge mirrors the interior pixel k + 1 inside it): rows, then columns
+    # over the full height, so the corners mirror on both axes.
+    for k in range(b):
+        tiles[:, b - 1 - k] = tiles[:, b + 1 + k]
+        tiles[:, b + win_h + k] = tiles[:, b + win_h - 2 - k]
+    for k in range(b):
+        tiles[:, :, b - 1 - k] = tiles[:, :, b + 1 + k]
+        tiles[:, :, b + win_w + k] = tiles[:, :, b + win_w - 2 - k]
     locations = tuple((b, k * tile_h + b) for k in range(n))
     descriptors = _hog_descriptor().compute(strip, HOG_BLOCK_STRIDE, (0, 0), locations)
     return np.ascontiguousarray(descriptors, dtype=np.float32).reshape(n, HOG_DIM)
@@ -366,15 +366,19 @@ def _hs_from_bounds(
             tuple(min(c + tol, 255) for c in floor),
         )
         cv2.subtract(bright, on_floor, dst=bright)  # 255 - 255 = 0: floor pixels left out
+    # the counts of every crop straight into its row of ``out`` (a contiguous view)
     for i, (x0, y0, x1, y1) in enumerate(bounds):
         crop = shifted[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
         mask = bright[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
-        hist = cv2.calcHist([crop], [0, 1], mask, bins, ranges)
-        total = float(hist.sum())
-        if total <= 0.0:  # every pixel left out: fall back to the whole crop
-            hist = cv2.calcHist([crop], [0, 1], None, bins, ranges)
-            total = float(hist.sum())
-        out[i] = hist.reshape(HS_DIM) * (1.0 / total)
+        cv2.calcHist([crop], [0, 1], mask, bins, ranges, hist=out[i].reshape(bins))
+    totals = out.sum(axis=1, dtype=np.float64)  # (integer counts: exact)
+    for i in np.flatnonzero(totals <= 0.0).tolist():  # every pixel left out: the whole crop
+        x0, y0, x1, y1 = bounds[i]
+        crop = shifted[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
+        cv2.calcHist([crop], [0, 1], None, bins, ranges, hist=out[i].reshape(bins))
+        totals[i] = out[i].sum(dtype=np.float64)
+    # float32 counts times the float32 of 1 / total, row by row
+    out *= (1.0 / totals).astype(np.float32)[:, None]
     return out
 
 

@@ -132,12 +132,11 @@ class ProposalExtractor:
         sector = mask[inside]  # a view: the compares write into the whole-image mask
         pad = cfg.close_px  # the closing never reaches this far past the sector's pixels
         found, origins = [], []
-        for b in range(cfg.hue_bins):
-            # (a compare and a count per sector cost less than one histogram of the
-            # mostly-zero label image, and the sector's mask is needed anyway)
+        # pixels per sector, all in one histogram of the label image (exact counts in
+        # float32); a sector's mask is made only when it has enough of them
+        counts = cv2.calcHist([labels], [0], None, [cfg.hue_bins + 1], [0, cfg.hue_bins + 1])
+        for b in np.flatnonzero(counts.ravel()[1:] >= cfg.min_area_px).tolist():
             cv2.compare(labels, b + 1, cv2.CMP_EQ, dst=sector)
-            if cv2.countNonZero(sector) < cfg.min_area_px:
-                continue
             # Work on the sector's bounding rectangle plus a margin: the closing and the
             # components are the same as on the whole image, at a fraction of the cost.
             rx, ry, rw, rh = cv2.boundingRect(sector)
@@ -149,21 +148,25 @@ class ProposalExtractor:
             roi = cv2.morphologyEx(mask[y0:y1, x0:x1], cv2.MORPH_CLOSE, self._kernel)
             _, _, stats, _ = cv2.connectedComponentsWithStats(roi, connectivity=8)
             found.append(stats[1:])
-            origins.append((x0, y0, len(stats) - 1))
-        if not found:
+            origins.append((x0, y0))
+        # Every sector's components in image coordinates, the size test, largest first
+        # (a stable sort: equal areas keep the sectors' order). Plain Python on the few
+        # rows: numpy's per-call cost is larger than the arithmetic (IEEE double either
+        # way; ``round`` is half-to-even like ``np.round``).
+        rows = []
+        min_area, min_side = cfg.min_area_px, cfg.min_side_px
+        for stats, (x0, y0) in zip(found, origins, strict=True):
+            for x, y, bw, bh, area in stats.tolist():
+                if area >= min_area and min(bw, bh) >= min_side:
+                    rows.append((x + x0, y + y0, bw, bh, area))
+        if not rows:
             return np.zeros((0, 4))
-        # every sector's components at once: back to image coordinates, then the size test
-        arr = np.concatenate(found).astype(np.float64)
-        x0s, y0s, sizes = zip(*origins, strict=True)
-        arr[:, 0] += np.repeat(x0s, sizes)
-        arr[:, 1] += np.repeat(y0s, sizes)
-        arr = arr[
-            (arr[:, 4] >= cfg.min_area_px) & (np.minimum(arr[:, 2], arr[:, 3]) >= cfg.min_side_px)
-        ]
-        if len(arr) == 0:
-            return np.zeros((0, 4))
-        arr = arr[np.argsort(-arr[:, 4], kind="stable")][: cfg.max_boxes]
-        grow = np.round(arr[:, 3] * cfg.grow_bottom)
-        arr[:, 3] = np.minimum(arr[:, 3] + grow, h - arr[:, 1])
-        arr[:, 2] = np.minimum(arr[:, 2], w - arr[:, 0])
-        return arr[:, :4]
+        rows.sort(key=lambda row: -row[4])
+        grow_bottom = cfg.grow_bottom
+        return np.array(
+            [
+                (x, y, min(bw, w - x), min(bh + round(bh * grow_bottom), h - y))
+                for x, y, bw, bh, _ in rows[: cfg.max_boxes]
+            ],
+            dtype=np.float64,
+        )

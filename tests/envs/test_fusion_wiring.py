@@ -120,3 +120,37 @@ def test_candidate_points_pushed_behind_the_contact_point_and_batched_alike():
             np.testing.assert_allclose(cross, 0.0, atol=1e-12)
             assert (np.sum(step * away, axis=1) > 0).all()
     assert batched[1].shape == (0, 2)
+
+
+def test_the_env_passes_fusion_only_measurements_that_pass_its_checks(monkeypatch):
+    # The env builds RobotMeasurement without its checks (RobotMeasurement._unchecked):
+    # every measurement of a run with trackers starting and stopping must pass them, and
+    # the checked constructor must give the same fields.
+    from fusion import RobotMeasurement
+
+    unchecked = RobotMeasurement._unchecked.__func__
+    seen = {"tracked": 0, "steps": 0}
+
+    def spy(cls, boxes, scores, ground, tracked_index, confidence):
+        fast = unchecked(cls, boxes, scores, ground, tracked_index, confidence)
+        checked = RobotMeasurement(boxes, scores, ground, tracked_index, confidence)
+        for name in ("boxes", "feature_scores", "ground_xy"):
+            a, b = getattr(fast, name), getattr(checked, name)
+            assert a.dtype == b.dtype == np.float64 and not a.flags.writeable
+            np.testing.assert_array_equal(a, b)
+        assert fast.tracked_index == checked.tracked_index
+        assert type(fast.tracked_index) is type(checked.tracked_index)
+        assert type(fast.tracking_confidence) is float
+        assert fast.tracking_confidence == checked.tracking_confidence
+        seen["tracked"] += tracked_index is not None
+        seen["steps"] += 1
+        return fast
+
+    monkeypatch.setattr(RobotMeasurement, "_unchecked", classmethod(spy))
+    env = envs.parallel_env("hard", max_cycles=60)
+    env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    while env.agents:
+        env.step({a: rng.uniform(-0.3, 1.0, 2) for a in env.agents})
+    env.close()
+    assert seen["steps"] == 3 * 61 and seen["tracked"] > 0  # reset and 60 steps

@@ -300,23 +300,6 @@ def test_known_feature_with_wrong_dimension_is_refused(tmp_path: Path) -> None:
         LinearScoreModel(np.ones(5), 0.0, 1.0, 0.0, "hs")
 
 
-@pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_landmark_product_in_row_pairs_equals_one_product(dtype) -> None:
-    from perception.classifier import _PAIRWISE_MAX_ROWS, _landmark_product
-
-    rng = np.random.default_rng(4)
-    marks_t = rng.random((40, 9)).astype(dtype)
-    for n in range(_PAIRWISE_MAX_ROWS + 3):  # one product, pairs (odd and even n), one again
-        x = rng.random((n, 40)).astype(dtype)
-        got = _landmark_product(x, marks_t)
-        assert got.shape == (n, 9) and got.dtype == dtype
-        np.testing.assert_allclose(
-            got,
-            x.astype(np.float64) @ marks_t.astype(np.float64),
-            rtol=1e-5 if dtype == np.float32 else 1e-12,
-        )
-
-
 def test_kernel_model_scores_equal_the_per_row_reference(tmp_path) -> None:
     """RBF-map model: the batched score equals exp(-gamma ||x - l||^2) summed by hand."""
     rng = np.random.default_rng(3)
