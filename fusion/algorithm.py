@@ -87,7 +87,10 @@ class _Candidates:
         counts = [m.num_candidates for m in items]
         self.scores = np.concatenate([m.feature_scores for m in items])
         self.owner = np.repeat(np.arange(len(items)), counts)
-        self.offsets = np.cumsum([0, *counts[:-1]])
+        starts = [0]
+        for n in counts[:-1]:
+            starts.append(starts[-1] + n)
+        self.offsets = np.array(starts, dtype=np.int64)
 
     def fused(self, lam: FloatArray) -> FloatArray:
         """``d_j`` of every candidate under its robot's ``lam[j]``, then one 0 (the score
@@ -133,6 +136,13 @@ def _readonly(array: npt.ArrayLike, dtype: type = np.float64) -> npt.NDArray:
     out = np.array(array, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
+
+
+def _frozen(array: npt.NDArray) -> npt.NDArray:
+    """``array`` itself made read-only: for arrays a step has just made and nothing else
+    holds (no copy, unlike ``_readonly``)."""
+    array.setflags(write=False)
+    return array
 
 
 @dataclass(frozen=True)
@@ -366,6 +376,14 @@ class TeamFusion:
         self._config = config if config is not None else FusionConfig()
         self._allowed = self._config.allowed_in_omega()
         self._initial_lambda = self._config.initial_feature_weights()
+        # every robot's initial lambda, (J, K), and the all-zero / all-False defaults of
+        # an output (shared: outputs are read-only)
+        self._initial_lambdas = _frozen(
+            np.repeat(self._initial_lambda[None, :], self._config.num_robots, axis=0)
+        )
+        self._zeros = _frozen(np.zeros(self._config.num_robots))
+        self._no_box = _frozen(np.full(self._config.num_robots, -1, dtype=np.int64))
+        self._no_start = (False,) * self._config.num_robots
         self.reset()
 
     @property
@@ -404,7 +422,7 @@ class TeamFusion:
         self._flag = 0
         self._omega = np.zeros(cfg.num_robots, dtype=bool)
         self._w = np.full(cfg.num_robots, float(cfg.initial_voting_weight))
-        self._lam = np.tile(self._initial_lambda, (cfg.num_robots, 1))
+        self._lam = self._initial_lambdas.copy()
         self._estimate: FloatArray | None = None
 
     def _reinitialise(self, robots: npt.NDArray[np.bool_]) -> None:
@@ -502,29 +520,26 @@ class TeamFusion:
         start: npt.NDArray[np.bool_] | None = None,
         terms: FloatArray | None = None,
     ) -> FusionOutput:
-        num_robots = self._config.num_robots
-        if region >= 0:
-            box_index = regions.members[region].copy()
-        else:
-            box_index = np.full(num_robots, -1, dtype=np.int64)
+        # (``region_votes``, ``fused``, ``start`` and ``terms`` are arrays this step has
+        # just made: frozen as they are; the state arrays are copied)
         return FusionOutput(
             flag=self._flag,
             decision=region >= 0,
             V=float(vote),
             target_region=int(region),
             estimate_xy=None if self._estimate is None else _readonly(self._estimate),
-            omega=self.omega,
+            omega=tuple(self._omega.tolist()),
             voting_weights=_readonly(self._w),
             feature_weights=_readonly(self._lam),
-            fused_scores=_readonly(np.zeros(num_robots) if fused is None else fused),
-            vote_terms=_readonly(np.zeros(num_robots) if terms is None else terms),
+            fused_scores=self._zeros if fused is None else _frozen(fused),
+            vote_terms=self._zeros if terms is None else _frozen(terms),
             region_centres=regions.centres,  # (read-only already, as associate returns it)
-            region_votes=_readonly(region_votes),
+            region_votes=_frozen(region_votes),
             region_members=regions.members,  # (read-only int64 already)
-            target_box_index=_readonly(box_index, np.int64),
-            start_tracking=tuple(
-                bool(s) for s in (np.zeros(num_robots, bool) if start is None else start)
+            target_box_index=(
+                _frozen(regions.members[region].copy()) if region >= 0 else self._no_box
             ),
+            start_tracking=self._no_start if start is None else tuple(start.tolist()),
         )
 
     def _search(
@@ -628,9 +643,7 @@ class TeamFusion:
         terms = self._w * (here & omega) * scores[region]  # (before the leavers' reset)
         stay = omega & here & (scores[region] >= 0.0)
         self._reinitialise(omega & ~stay)
-        initial_scores, _ = self._region_scores(
-            batch, regions, np.tile(self._initial_lambda, (cfg.num_robots, 1))
-        )
+        initial_scores, _ = self._region_scores(batch, regions, self._initial_lambdas)
         joiners = ~omega & self._allowed & here & (initial_scores[region] >= 0.0)
         new_omega = stay | joiners
         if not new_omega.any():

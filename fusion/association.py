@@ -407,8 +407,9 @@ def associate(
         raise ValueError(f"radius_m must be a finite number >= 0 (metres), got {radius_m!r}")
     points = [_points_array(p, f"robot_points[{j}]", 2) for j, p in enumerate(robot_points)]
     num_robots = len(points)
+    # (priorities as lists of floats: see below)
     if priorities is None:
-        prios = [np.zeros(p.shape[0]) for p in points]
+        prios = [[0.0] * p.shape[0] for p in points]
     else:
         if len(priorities) != num_robots:
             raise ValueError(
@@ -421,16 +422,17 @@ def associate(
                 raise ValueError(
                     f"priorities[{j}] must have shape ({p.shape[0]},), got {array.shape}"
                 )
-            if np.isnan(array).any():
+            values = array.tolist()
+            if any(v != v for v in values):  # (only NaN differs from itself)
                 raise ValueError(f"priorities[{j}] must not contain NaN, got {array!r}")
-            prios.append(array)
+            prios.append(values)
 
     # (plain floats: a step has a handful of candidates, and numpy's per-call cost would
     # dominate; the arithmetic, and np.hypot for the distance, are those of arrays)
     coords = [p.tolist() for p in points]
     order = []
     for j, rows_j in enumerate(coords):
-        prio = prios[j].tolist()
+        prio = prios[j]
         for i, (x, y) in enumerate(rows_j):
             if math.isfinite(x) and math.isfinite(y):
                 order.append((-prio[i], j, i))

@@ -140,8 +140,14 @@ class FreeSpace:
         ground = np.hypot(forward[:, None], t[:, None] * x_right[None, :])
         ranges = np.minimum(ground, config.max_range_m)  # (rows below the horizon, W)
         self.min_range_m = float(ranges[-1].min())
-        # flattened with the bottom row first, as the column scan counts rows
-        self._range_from_bottom = np.ascontiguousarray(ranges[::-1]).ravel()
+        # The column scan: row r (from the horizon down) is numbered r + 1 where it is not
+        # floor and 0 where it is; a column's largest number is then 1 + its lowest
+        # obstacle row, or 0 when the floor reaches the horizon. Row n of the table holds
+        # the ranges of that obstacle row n - 1, row 0 the cap.
+        self._row_numbers = np.repeat(
+            np.arange(1, len(ranges) + 1, dtype=np.uint16)[:, None], width, axis=1
+        )
+        self._range_table = np.vstack([np.full((1, width), config.max_range_m), ranges])
         self._columns = np.arange(width)
         self._sector_starts = (np.arange(config.sectors) * width) // config.sectors
         self._blocked = np.full(config.sectors, self.min_range_m)
@@ -193,8 +199,6 @@ class FreeSpace:
             tuple(max(c - tol, 0) for c in rgb),
             tuple(min(c + tol, 255) for c in rgb),
         )
-        obstacle = floor[::-1] == 0  # rows from the bottom up
-        first = obstacle.argmax(axis=0)  # the lowest non-floor row of each column
-        ranges = self._range_from_bottom.take(first * self.width + self._columns)
-        ranges[~obstacle[first, self._columns]] = cfg.max_range_m  # floor to the horizon
+        lowest = (self._row_numbers * (floor == 0)).max(axis=0)  # see __init__
+        ranges = self._range_table[lowest, self._columns]
         return np.minimum.reduceat(ranges, self._sector_starts)
