@@ -13,7 +13,10 @@ what count on a noisy shared machine):
   and env alternate in ``--rounds`` rounds of ``--steps`` steps; each rate is its best
   round, as with ``timeit`` (interference from other jobs only slows a round down), and
   ``ratio_median`` (median of the per-round ratios), ``ratio_min`` and ``ratio_max`` show
-  the spread;
+  the spread; ``ratio_paired`` (median over the rounds) divides the floor's own work
+  timed inside the env's steps (its ``world`` and ``render`` stages) by the step time: the
+  same quotient from one loop, so the machine's drift between the floor's loop and the
+  env's loop (other jobs on a shared machine) does not enter it;
 - ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with
   ``--vec-copies`` env copies (default 4) on 2 worker processes, ``vec_speedup_2proc``
   against the same copies in one process (medians of 3 alternating runs each); also
@@ -166,6 +169,12 @@ def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int, n_workers: int
     return 2 * n_steps * vec.num_envs / total
 
 
+def _paired_ratio(stage_ms: dict[str, float], steps_per_s: float) -> float:
+    """The floor's share of the env step, both timed in the same steps: the ``world``
+    and ``render`` stages over the whole step time."""
+    return (stage_ms["world"] + stage_ms["render"]) * steps_per_s / 1000.0
+
+
 def _best_of(rounds: int, steps: int, seed: int, **overrides) -> tuple[float, float, float]:
     """Best floor and env rates of ``rounds`` alternating rounds, and the median render ms."""
     floors, fulls, renders = [], [], []
@@ -245,6 +254,7 @@ def main(argv: list[str] | None = None) -> dict:
         stage_rows.append(stages)
     ratios = [f / b for f, b in zip(fulls, floors, strict=True)]
     stages = {k: float(np.median([row[k] for row in stage_rows])) for k in stage_rows[0]}
+    paired = [_paired_ratio(row, full) for row, full in zip(stage_rows, fulls, strict=True)]
     result = {
         "scenario": "hard",
         "steps": args.steps,
@@ -255,6 +265,7 @@ def main(argv: list[str] | None = None) -> dict:
         "ratio_median": float(np.median(ratios)),
         "ratio_min": min(ratios),
         "ratio_max": max(ratios),
+        "ratio_paired": float(np.median(paired)),
         "render_ms_per_frame": float(np.median(renders)),
         "stage_ms_per_step": stages,
     }
@@ -272,6 +283,9 @@ def main(argv: list[str] | None = None) -> dict:
             "heuristic_floor_steps_per_s": max(h_floors),
             "heuristic_env_steps_per_s": max(h_fulls),
             "heuristic_ratio": max(h_fulls) / max(h_floors),
+            "heuristic_ratio_paired": float(
+                np.median([_paired_ratio(r, f) for r, f in zip(h_stage_rows, h_fulls, strict=True)])
+            ),
             "heuristic_stage_ms_per_step": {
                 k: float(np.median([row[k] for row in h_stage_rows])) for k in h_stage_rows[0]
             },

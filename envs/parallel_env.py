@@ -188,7 +188,16 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._free_ranges = np.zeros((NUM_ROBOTS, obs_table.FREE_SECTORS))
         self._measurements: list[FrameMeasurement] = []
         self._stage_seconds = dict.fromkeys(
-            ("render", "perception", "free_space", "fusion", "tracker_control", "ground_truth"), 0.0
+            (
+                "world",
+                "render",
+                "perception",
+                "free_space",
+                "fusion",
+                "tracker_control",
+                "ground_truth",
+            ),
+            0.0,
         )
         self._fused: FusionOutput | None = None
         self._np_random: np.random.Generator | None = None
@@ -301,9 +310,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
 
     def step(self, actions: dict[str, np.ndarray]):
         commands = self.validate_actions(actions)
+        t0 = perf_counter()
         self._collided = self._world.move_robots(commands)
         self._last_commands = commands
         self._world.advance_objects()
+        self._stage_seconds["world"] += perf_counter() - t0
         self._cycle += 1
         self._sense()
         components, own = self._reward_components()
@@ -604,11 +615,14 @@ class MultiRobotTrackingEnv(ParallelEnv):
         )
 
     def stage_seconds(self) -> dict[str, float]:
-        """Seconds spent per stage of the step since the env was created: ``render``,
-        ``perception`` (all robots; split further in ``perception_stages``), ``fusion``
-        (geometry, association, Algorithm 1), ``tracker_control`` (starting/stopping
-        trackers), ``ground_truth`` (visible fractions for reward and info). What the step
-        spends beyond their sum is glue (actions, motion, observations, infos)."""
+        """Seconds spent per stage of the step since the env was created: ``world``
+        (moving the robots and the objects), ``render``, ``perception`` (all robots; split
+        further in ``perception_stages``), ``free_space``, ``fusion`` (geometry,
+        association, Algorithm 1), ``tracker_control`` (starting/stopping trackers),
+        ``ground_truth`` (visible fractions for reward and info). ``world`` and
+        ``render`` are the step's floor (what ``benchmarks/throughput.py`` times alone);
+        what the step spends beyond the sum of all stages is glue (actions, observations,
+        rewards, infos)."""
         return dict(self._stage_seconds)
 
     def perception_stages(self) -> dict[str, float]:
