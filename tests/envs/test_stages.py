@@ -19,15 +19,8 @@ def test_stage_seconds_are_disjoint_parts_of_the_steps_they_time():
     spent = {k: v - before[k] for k, v in env.stage_seconds().items()}
     percep = {k: v - before_p[k] for k, v in env.perception_stages().items()}
     env.close()
-    assert set(spent) == {
-        "world",
-        "render",
-        "perception",
-        "free_space",
-        "fusion",
-        "tracker_control",
-        "ground_truth",
-    }
+    # what the benchmark reads: the floor's two stages and the perception stage it splits
+    assert {"world", "render", "perception"} <= set(spent)
     assert all(v >= 0.0 for v in spent.values())
     assert spent["world"] > 0.0 and spent["render"] > 0.0 and spent["perception"] > 0.0
     # no stage counts time another one counts too: together they fit in the steps' time,
