@@ -511,7 +511,6 @@ class TeamFusion:
 
     def _output(
         self,
-        items: list[RobotMeasurement],
         regions: Association,
         region_votes: FloatArray,
         region: int = -1,
@@ -561,19 +560,18 @@ class TeamFusion:
         votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * voters))
         eligible = np.flatnonzero(voters.any(axis=1))
         if eligible.size == 0:
-            return self._output(items, regions, votes)
+            return self._output(regions, votes)
         best = int(eligible[np.argmax(votes[eligible])])
         if votes[best] < cfg.sigma:
-            return self._output(items, regions, votes)
+            return self._output(regions, votes)
         trackers = omega & present[best] & (scores[best] >= 0.0)
         if not trackers.any():
-            return self._output(items, regions, votes)
+            return self._output(regions, votes)
         self._flag = 1
         self._omega = trackers
         self._estimate = self._estimate_from(items, regions, best, trackers)
         terms = self._w * voters[best] * scores[best]
         return self._output(
-            items,
             regions,
             votes,
             best,
@@ -604,7 +602,7 @@ class TeamFusion:
         if inside.size == 0:
             votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
             self.reset()
-            return self._output(items, regions, votes)
+            return self._output(regions, votes)
         # The tracked region: of the regions inside the gate, the one that holds the most
         # tracked boxes of Omega robots (the trackers follow the target), then the one they
         # vote for most, then the nearest to the previous estimate. The nearest region
@@ -637,7 +635,7 @@ class TeamFusion:
         vote = float(votes[region])
         if vote < cfg.sigma:
             self.reset()
-            return self._output(items, regions, votes)
+            return self._output(regions, votes)
 
         here = present[region]
         terms = self._w * (here & omega) * scores[region]  # (before the leavers' reset)
@@ -648,11 +646,11 @@ class TeamFusion:
         new_omega = stay | joiners
         if not new_omega.any():
             self.reset()
-            return self._output(items, regions, votes)
+            return self._output(regions, votes)
         fused = np.where(joiners, initial_scores[region], scores[region]) * here
         restart = joiners.copy()
         for j in np.flatnonzero(stay):
             restart[j] = items[j].tracked_index != int(members[j])
         self._omega = new_omega
         self._estimate = self._estimate_from(items, regions, region, new_omega)
-        return self._output(items, regions, votes, region, vote, fused, restart, terms)
+        return self._output(regions, votes, region, vote, fused, restart, terms)
