@@ -397,7 +397,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """
         cfg = self.config
         out = self._fused
-        visibility = float(self._visible.mean())
+        visibility = float(np.add.reduce(self._visible)) / NUM_ROBOTS  # (the mean, in one call)
         collisions = int(self._collided.sum())
         false_lock = bool(out.decision and not self._on_target)
         confidence = float(np.clip(out.V / 3.0, 0.0, 1.0)) if self._on_target else 0.0

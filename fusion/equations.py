@@ -186,21 +186,20 @@ def update_feature_weights(
     """
     if not (np.isfinite(eps) and eps > 0.0):
         raise ValueError(f"eps must be a finite number > 0, got {eps!r}")
-    return _update_finite_feature_weights(
-        _float_array(feature_scores, "feature_scores", finite=True),
-        _float_array(fused_score, "fused_score", finite=True),
-        _float_array(previous_weights, "previous_weights", finite=True),
-        eps,
-    )
+    scores = _float_array(feature_scores, "feature_scores", finite=True)
+    fused = _float_array(fused_score, "fused_score", finite=True)
+    previous = _float_array(previous_weights, "previous_weights", finite=True)
+    shape = np.broadcast_shapes(scores.shape, (*fused.shape, 1), previous.shape)
+    return _update_finite_feature_weights(np.broadcast_to(scores, shape), fused, previous, eps)
 
 
 def _update_finite_feature_weights(
     scores: FloatArray, fused: FloatArray, previous: FloatArray, eps: float = FUSED_SCORE_EPS
 ) -> FloatArray:
     # update_feature_weights for float64 inputs known to be finite (see
-    # _weighted_sum_of_finite).
+    # _weighted_sum_of_finite), ``scores`` already of the result's shape (..., K): ``fused``
+    # (...) and ``previous`` broadcast to it (Algorithm 1's (S, K), (S,), (S, K) do).
     fused = np.asarray(fused)[..., np.newaxis]
-    scores, fused, previous = np.broadcast_arrays(scores, fused, previous)
     defined = np.abs(fused) >= eps
     ratio = np.divide(scores, fused, out=np.zeros_like(scores), where=defined)
     return np.where(defined, _log_odds_weight(ratio, MAX_FEATURE_RATIO), previous).astype(

@@ -326,11 +326,16 @@ def floor_colour(
     bottom ``rows`` rows, or None if no colour covers that many (also the free-space
     stage's per-frame vote, ``perception.freespace``).
 
-    Such a colour, if any, is the per-channel median of those pixels, so the median is the
-    only candidate and one count checks it.
+    Such a colour, if any, is unique and is the per-channel median of those pixels, so the
+    median is the only candidate and one count checks it. The colour of the bottom row's
+    middle pixel is counted first: when it covers more than half, it is that colour (the
+    floor, in most frames), and the median is not needed.
     """
     bottom = image[-rows:]
     n = bottom.shape[0] * bottom.shape[1]
+    c = tuple(bottom[-1, bottom.shape[1] // 2].tolist())
+    if 2 * cv2.countNonZero(cv2.inRange(bottom, c, c)) > n:
+        return c
     c = tuple(int(v) for v in np.partition(bottom.reshape(n, 3), n // 2, axis=0)[n // 2])
     if 2 * cv2.countNonZero(cv2.inRange(bottom, c, c)) > n:
         return c
@@ -372,7 +377,8 @@ def _hs_from_bounds(
         mask = bright[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
         cv2.calcHist([crop], [0, 1], mask, bins, ranges, hist=out[i].reshape(bins))
     totals = out.sum(axis=1, dtype=np.float64)  # (integer counts: exact)
-    for i in np.flatnonzero(totals <= 0.0).tolist():  # every pixel left out: the whole crop
+    empty = [i for i, total in enumerate(totals.tolist()) if total <= 0.0]
+    for i in empty:  # every pixel left out: the whole crop
         x0, y0, x1, y1 = bounds[i]
         crop = shifted[y0 - uy0 : y1 - uy0, x0 - ux0 : x1 - ux0]
         cv2.calcHist([crop], [0, 1], None, bins, ranges, hist=out[i].reshape(bins))

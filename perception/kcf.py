@@ -195,10 +195,14 @@ class KCFConfig:
             return self.learning_rate
         return 1.0 - (1.0 - self.learning_rate) ** self.update_interval
 
+    def _channel_sizes(self) -> dict[str, int]:
+        """Channels per cell of each entry of ``KCF_FEATURE_TYPES``."""
+        return {"hog": self.hog_bins, "gray": 1, "color": 3}
+
     @property
     def n_channels(self) -> int:
         """Feature channels per cell."""
-        sizes = {"hog": self.hog_bins, "gray": 1, "color": 3}
+        sizes = self._channel_sizes()
         return sum(sizes[f] for f in self.features)
 
 
@@ -377,6 +381,14 @@ class _CellFeatures:
         self._pooled_gray = np.empty((n * hc, wc), dtype=f32)
         self._pooled_rgb = np.empty((n * hc, wc, 3), dtype=f32)
         self._window = np.outer(np.hanning(hc + 2)[1:-1], np.hanning(wc + 2)[1:-1]).astype(f32)
+        if "color" in config.features:
+            # the colour channels of ``features`` as (n, 3, hc * wc): a view, as the slice's
+            # hc and wc axes are contiguous
+            sizes = config._channel_sizes()
+            start = sum(sizes[f] for f in config.features[: config.features.index("color")])
+            self._rgb_out = self.features[:, start : start + 3].reshape(n, 3, hc * wc)
+            if not np.shares_memory(self._rgb_out, self.features):
+                raise AssertionError("the colour channels must be a view of the features")
         if "hog" in config.features:
             self._gx = np.zeros((n, th, tw), dtype=f32)  # borders stay 0
             self._gy = np.zeros((n, th, tw), dtype=f32)
@@ -421,10 +433,10 @@ class _CellFeatures:
                 np.subtract(cells, np.float32(0.5), out=out[:, channel])
                 channel += 1
             else:  # "color"
-                cells = self._pool(self._rgb, self._pooled_rgb).reshape(n, hc, wc, 3)
-                np.subtract(
-                    np.moveaxis(cells, 3, 1), np.float32(0.5), out=out[:, channel : channel + 3]
-                )
+                # (n, cells, 3) -> (n, 3, cells): a transposition of two axes, several times
+                # faster than moving the channel axis of (n, hc, wc, 3)
+                cells = self._pool(self._rgb, self._pooled_rgb).reshape(n, hc * wc, 3)
+                np.subtract(cells.transpose(0, 2, 1), np.float32(0.5), out=self._rgb_out)
                 channel += 3
         out *= self._window
         return out

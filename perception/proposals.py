@@ -135,7 +135,9 @@ class ProposalExtractor:
         # pixels per sector, all in one histogram of the label image (exact counts in
         # float32); a sector's mask is made only when it has enough of them
         counts = cv2.calcHist([labels], [0], None, [cfg.hue_bins + 1], [0, cfg.hue_bins + 1])
-        for b in np.flatnonzero(counts.ravel()[1:] >= cfg.min_area_px).tolist():
+        min_area = cfg.min_area_px
+        sectors = [b for b, count in enumerate(counts.ravel().tolist()[1:]) if count >= min_area]
+        for b in sectors:
             cv2.compare(labels, b + 1, cv2.CMP_EQ, dst=sector)
             # Work on the sector's bounding rectangle plus a margin: the closing and the
             # components are the same as on the whole image, at a fraction of the cost.
@@ -154,7 +156,7 @@ class ProposalExtractor:
         # rows: numpy's per-call cost is larger than the arithmetic (IEEE double either
         # way; ``round`` is half-to-even like ``np.round``).
         rows = []
-        min_area, min_side = cfg.min_area_px, cfg.min_side_px
+        min_side = cfg.min_side_px
         for stats, (x0, y0) in zip(found, origins, strict=True):
             for x, y, bw, bh, area in stats.tolist():
                 if area >= min_area and min(bw, bh) >= min_side:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import Counter
+
 import cv2
 import numpy as np
 import pytest
@@ -137,6 +139,23 @@ def test_floor_colour_is_the_majority_colour_of_the_bottom_rows() -> None:
     assert floor_colour(image) is None
     image[-1, W // 2] = (90, 90, 90)  # one pixel more than half
     assert floor_colour(image) == (90, 90, 90)
+    # the bottom row's middle pixel (counted first) of another colour: still found
+    image[-1, W // 2] = (255, 0, 0)
+    image[-1, -1] = (90, 90, 90)
+    assert floor_colour(image) == (90, 90, 90)
+
+
+def test_floor_colour_matches_a_plain_count_of_the_colours() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        image = (rng.integers(0, 3, (6, 9, 3)) * 60).astype(np.uint8)
+        if rng.random() < 0.6:  # mostly one colour, the rest random
+            image[-2:] = (60, 0, 120)
+            k = int(rng.integers(0, 18))
+            image[-2:].reshape(18, 3)[rng.permutation(18)[:k]] = rng.integers(0, 3, (k, 3)) * 60
+        pixels = [tuple(v) for v in image[-2:].reshape(-1, 3).tolist()]
+        colour, count = Counter(pixels).most_common(1)[0]
+        assert floor_colour(image) == (colour if 2 * count > len(pixels) else None)
 
 
 def test_floor_pixels_are_left_out_of_the_histogram() -> None:

@@ -432,3 +432,29 @@ def test_every_feature_type_tracks(features: tuple[str, ...]) -> None:
         cx += 1.0
         box, _ = tracker.update(_frame(bg, obj, cx, cy, rng))
     assert np.hypot(*np.subtract(_centre(box), (cx, cy))) < 3.0
+
+
+@pytest.mark.parametrize("features", [("color",), ("gray", "color"), ("hog", "color", "gray")])
+def test_gray_and_colour_channels_are_the_windowed_cell_means(features: tuple[str, ...]) -> None:
+    from perception.kcf import _CellFeatures
+
+    cfg = KCFConfig(features=features, cell_size=2)
+    hc, wc, cs, n = 5, 8, 2, 3
+    cells = _CellFeatures(cfg, (hc, wc), n)
+    rng = np.random.default_rng(5)
+    cells.patches[:] = rng.integers(0, 256, cells.patches.shape, dtype=np.uint8)
+    out = cells.compute()
+    # the reference: block means of the patch in [-0.5, 0.5] (float64), times the Hann window
+    rgb = cells.patches.astype(np.float64) / 255.0
+    means = rgb.reshape(n, hc, cs, wc, cs, 3).mean(axis=(2, 4))  # (n, hc, wc, 3)
+    window = np.outer(np.hanning(hc + 2)[1:-1], np.hanning(wc + 2)[1:-1])
+    sizes = {"hog": cfg.hog_bins, "gray": 1, "color": 3}
+    start = sum(sizes[f] for f in features[: features.index("color")])
+    for c in range(3):  # R, G, B
+        expected = (means[..., c] - 0.5) * window
+        np.testing.assert_allclose(out[:, start + c], expected, atol=1e-6)
+    if "gray" in features:
+        g = sum(sizes[f] for f in features[: features.index("gray")])
+        grey = rgb @ np.array([0.299, 0.587, 0.114])
+        expected = (grey.reshape(n, hc, cs, wc, cs).mean(axis=(2, 4)) - 0.5) * window
+        np.testing.assert_allclose(out[:, g], expected, atol=1e-5)
