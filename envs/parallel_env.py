@@ -4,6 +4,7 @@ rewards and infos. The simulation itself lives in ``envs.world``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from time import perf_counter
 from typing import Any
@@ -52,15 +53,33 @@ def team_candidate_points(boxes: list[np.ndarray], camera_model, poses) -> list[
     """:func:`candidate_points` of several robots' boxes (robot j's ``boxes[j]`` seen from
     ``poses[j]``) in one batch; each robot's rows equal its own call's."""
     near, eyes = boxes_to_ground_many(boxes, camera_model, poses, ground_z=CONTACT_HEIGHT_M)
-    direction = near - eyes[:, :2]
-    dist = np.sqrt((direction * direction).sum(axis=1, keepdims=True))  # (as np.linalg.norm)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        points = near + OBJECT_HALF_DEPTH_M * direction / dist
+    # Plain floats on the step's few rows: numpy's per-call cost would be most of the time.
+    # The operations and their order are those of ``near + d * (near - eye) / |near - eye|``
+    # on arrays (IEEE double either way; NaN rows stay NaN).
+    points = []
+    for (nx, ny), (ex, ey, _) in zip(near.tolist(), eyes.tolist(), strict=True):
+        dx, dy = nx - ex, ny - ey
+        dist = math.sqrt(dx * dx + dy * dy)
+        points.append(
+            (
+                nx + _divide(OBJECT_HALF_DEPTH_M * dx, dist),
+                ny + _divide(OBJECT_HALF_DEPTH_M * dy, dist),
+            )
+        )
     out, start = [], 0
     for b in boxes:
-        out.append(points[start : start + len(b)])
+        out.append(np.array(points[start : start + len(b)], dtype=np.float64).reshape(-1, 2))
         start += len(b)
     return out
+
+
+def _divide(a: float, b: float) -> float:
+    """``a / b`` as numpy divides floats: ``x / 0`` is ``+-inf``, ``0 / 0`` and NaN give NaN."""
+    if b == 0.0:
+        return (
+            math.nan if a == 0.0 or a != a else math.copysign(math.inf, a) * math.copysign(1.0, b)
+        )
+    return a / b
 
 
 def _ids_present(seg: np.ndarray) -> list[int]:

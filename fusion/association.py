@@ -428,7 +428,8 @@ def associate(
             prios.append(values)
 
     # (plain floats: a step has a handful of candidates, and numpy's per-call cost would
-    # dominate; the arithmetic, and np.hypot for the distance, are those of arrays)
+    # dominate; the arithmetic is that of arrays, and the distance is np.hypot's: the C
+    # library's hypot, which complex abs calls too, several times faster on two floats)
     coords = [p.tolist() for p in points]
     order = []
     for j, rows_j in enumerate(coords):
@@ -441,7 +442,6 @@ def associate(
     sums: list[list[float]] = []
     counts: list[int] = []
     rows: list[list[int]] = []
-    hypot = np.hypot
     for _, j, i in order:
         px, py = coords[j][i]
         best, best_distance = -1, math.inf
@@ -450,7 +450,10 @@ def associate(
                 continue
             c = counts[m]
             sx, sy = sums[m]
-            distance = float(hypot(sx / c - px, sy / c - py))
+            try:
+                distance = abs(complex(sx / c - px, sy / c - py))
+            except OverflowError:  # (beyond the largest float: np.hypot's inf)
+                distance = math.inf
             if distance <= radius_m and distance < best_distance:
                 best, best_distance = m, distance
         if best == -1:

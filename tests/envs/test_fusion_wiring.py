@@ -98,21 +98,29 @@ def test_candidate_points_pushed_behind_the_contact_point_and_batched_alike():
         candidate_points,
         team_candidate_points,
     )
-    from fusion import CameraModel, CameraPose, boxes_to_ground
+    from fusion import CameraModel, CameraPose, boxes_to_ground, boxes_to_ground_many
 
     model = CameraModel(128, 96, 60.0, 0.05, 30.0)
     poses = [CameraPose((0.0, 0.0, 0.3), 0.0, 20.0), CameraPose((1.0, -1.0, 0.3), 1.5, 20.0)]
     boxes = [
         np.array([[54.0, 40.0, 20.0, 30.0], [10.0, 60.0, 8.0, 10.0]]),
         np.zeros((0, 4)),
-        np.array([[0.0, 50.0, 30.0, 20.0]]),
+        np.array([[0.0, 50.0, 30.0, 20.0], [60.0, 0.0, 10.0, 5.0]]),  # (2nd: above the horizon)
     ]
     poses.append(poses[0])
     batched = team_candidate_points(boxes, model, poses)
+    # the array formula, row for row (NaN rows included)
+    near, eyes = boxes_to_ground_many(boxes, model, poses, ground_z=CONTACT_HEIGHT_M)
+    away = near - eyes[:, :2]
+    expected = near + OBJECT_HALF_DEPTH_M * away / np.linalg.norm(away, axis=1, keepdims=True)
+    np.testing.assert_array_equal(np.concatenate(batched), expected)
+    assert np.isnan(batched[2][1]).all()
     for b, pose, got in zip(boxes, poses, batched, strict=True):
         np.testing.assert_array_equal(got, candidate_points(b, model, pose))
         if len(b):
             near = boxes_to_ground(b, model, pose, ground_z=CONTACT_HEIGHT_M)
+            seen = np.isfinite(near).all(axis=1)  # (rows on the ground)
+            near, got = near[seen], got[seen]
             step = got - near  # along the ground ray, OBJECT_HALF_DEPTH_M long
             np.testing.assert_allclose(np.hypot(*step.T), OBJECT_HALF_DEPTH_M, atol=1e-12)
             away = near - np.asarray(pose.eye_xyz[:2])

@@ -400,3 +400,15 @@ def test_associate_empty_and_validation():
         associate([[[0.0, 0.0]]], radius_m=1.0, priorities=[[np.nan]])
     with pytest.raises(ValueError, match=r"robot_points\[0\]"):
         associate([[0.0, 0.0, 0.0]], radius_m=1.0)
+
+
+def test_associate_distances_beyond_the_largest_float_are_infinite():
+    # 1.5e308 m apart on each axis: the distance overflows to np.hypot's inf, so the points
+    # are never joined, however large the (finite) radius
+    points = [np.array([[7.5e307, 7.5e307]]), np.array([[-7.5e307, -7.5e307]])]
+    with np.errstate(over="ignore"):
+        assert np.hypot(1.5e308, 1.5e308) == np.inf
+    result = associate(points, radius_m=1.7e308)
+    np.testing.assert_array_equal(result.members, [[0, -1], [-1, 0]])
+    near = [np.array([[5e307, 5e307]]), np.array([[-5e307, -5e307]])]  # 1.41e308 apart
+    np.testing.assert_array_equal(associate(near, radius_m=1.7e308).members, [[0, 0]])
