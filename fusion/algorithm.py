@@ -63,7 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from fusion.association import Association, associate
+from fusion.association import Association, _hypot, associate
 from fusion.equations import (
     MAX_CONFIDENCE,
     _log_odds_weight,
@@ -72,33 +72,73 @@ from fusion.equations import (
 )
 
 # Eqs. (1), (2), (11) and (15) without input checks (eq. 11 is ``_log_odds_weight`` with
-# the cap of ``voting_weight``): every array the state machine passes is finite float64
-# (validated RobotMeasurement scores and confidences, its own weights), and the checks of
-# the public functions cost more than the arithmetic on a step's few candidates.
-_fuse = _team_vote = _weighted_sum_of_finite
+# the cap of ``voting_weight``; eqs. 1 and 2 run on floats, ``_weighted_sum_floats``): every
+# value the state machine passes is finite (validated RobotMeasurement scores and
+# confidences, its own weights), and the checks of the public functions cost more than the
+# arithmetic on a step's few candidates.
+
+
+def _weighted_sum_floats(weights: Sequence[float], values: Sequence[float]) -> float:
+    """``_weighted_sum_of_finite`` of one row of floats, bit for bit: numpy sums fewer than 8
+    terms one by one from 0 (``where(w != 0, w v, 0)`` in order); 8 or more go to numpy,
+    whose pairwise sum has another order."""
+    if len(weights) >= 8:
+        return float(_weighted_sum_of_finite(np.array(values), np.array(weights)))
+    total = 0.0
+    for w, v in zip(weights, values, strict=True):
+        total += w * v if w != 0.0 else 0.0
+    return total
+
+
+def _sum_floats(values: Sequence[float]) -> float:
+    """``np.sum`` of a 1-D row of floats, bit for bit (see ``_weighted_sum_floats``)."""
+    if len(values) >= 8:
+        return float(np.add.reduce(np.array(values, dtype=np.float64)))
+    total = 0.0
+    for v in values:
+        total += v
+    return total
 
 
 class _Candidates:
-    """Every robot's candidates of one step stacked in robot order, so that eq. (1) for
-    all of them is one call: robot ``j``'s rows start at ``offsets[j]``. (Row by row the
-    products and sums are those of robot ``j``'s own call with ``lam[j]``, bit for bit.)"""
+    """Every robot's candidates of one step as lists of floats (a step has a handful, and
+    numpy's per-call cost would be most of the time): ``rows[j][i]`` is the feature scores
+    of robot ``j``'s candidate ``i``. The arithmetic is that of the arrays, in the same
+    order (``_weighted_sum_floats``), so the results are the same bit for bit."""
 
     def __init__(self, items: list[RobotMeasurement]) -> None:
-        counts = [m.num_candidates for m in items]
-        self.scores = np.concatenate([m.feature_scores for m in items])
-        self.owner = np.repeat(np.arange(len(items)), counts)
-        starts = [0]
-        for n in counts[:-1]:
-            starts.append(starts[-1] + n)
-        self.offsets = np.array(starts, dtype=np.int64)
+        self.rows = [m.feature_scores.tolist() for m in items]
 
-    def fused(self, lam: FloatArray) -> FloatArray:
-        """``d_j`` of every candidate under its robot's ``lam[j]``, then one 0 (the score
-        of "no candidate" in the regions' gather)."""
-        n = len(self.owner)
-        out = np.zeros(n + 1)
-        out[:n] = _fuse(self.scores, lam[self.owner])
-        return out
+    def fused(self, lam: list[list[float]]) -> list[list[float]]:
+        """``d_j`` (eq. 1) of every candidate of every robot ``j``, under its ``lam[j]``."""
+        return [
+            [_weighted_sum_floats(w, s) for s in rows]
+            for w, rows in zip(lam, self.rows, strict=True)
+        ]
+
+
+def _region_scores(
+    fused: list[list[float]], members: list[list[int]]
+) -> tuple[list[list[float]], list[list[bool]]]:
+    """``d_j(z)`` of every region and robot (eq. 1) from the candidates' ``fused`` scores, 0
+    where robot j has no candidate in z; and where it has one."""
+    scores = [[fused[j][i] if i >= 0 else 0.0 for j, i in enumerate(row)] for row in members]
+    present = [[i >= 0 for i in row] for row in members]
+    return scores, present
+
+
+def _votes(
+    scores: list[list[float]], present: list[list[bool]], omega: list[bool], w: list[float]
+) -> list[float]:
+    """``V(z)`` (eq. 2) of every region over the robots of Omega with a candidate in it
+    (the arrays' weights ``w * voters`` are ``w_j`` or a zero, which adds 0 either way)."""
+    return [
+        _weighted_sum_floats(
+            [wj if p and o else 0.0 for wj, p, o in zip(w, row_present, omega, strict=True)],
+            row_scores,
+        )
+        for row_scores, row_present in zip(scores, present, strict=True)
+    ]
 
 
 __all__ = [
@@ -375,12 +415,14 @@ class TeamFusion:
     def __init__(self, config: FusionConfig | None = None) -> None:
         self._config = config if config is not None else FusionConfig()
         self._allowed = self._config.allowed_in_omega()
+        self._allowed_list = self._allowed.tolist()
         self._initial_lambda = self._config.initial_feature_weights()
         # every robot's initial lambda, (J, K), and the all-zero / all-False defaults of
         # an output (shared: outputs are read-only)
         self._initial_lambdas = _frozen(
             np.repeat(self._initial_lambda[None, :], self._config.num_robots, axis=0)
         )
+        self._initial_lambda_rows = self._initial_lambdas.tolist()
         self._zeros = _frozen(np.zeros(self._config.num_robots))
         self._no_box = _frozen(np.full(self._config.num_robots, -1, dtype=np.int64))
         self._no_start = (False,) * self._config.num_robots
@@ -447,34 +489,27 @@ class TeamFusion:
                 )
         return items
 
-    @staticmethod
-    def _region_scores(
-        batch: _Candidates,
-        regions: Association,
-        lam: FloatArray,
-        candidate_scores: FloatArray | None = None,
-    ) -> tuple[FloatArray, npt.NDArray[np.bool_]]:
-        # d_j(z) of every region and robot (eq. 1), 0 where robot j has no candidate in z.
-        # ``candidate_scores``: ``batch.fused(lam)``, when the caller has it.
-        flat = batch.fused(lam) if candidate_scores is None else candidate_scores
-        members = regions.members
-        present = members >= 0
-        # one gather from all robots' candidate scores (flat ends with the 0 of "none")
-        return flat[np.where(present, members + batch.offsets, len(flat) - 1)], present
-
     def _estimate_from(
         self,
-        items: list[RobotMeasurement],
-        regions: Association,
-        region: int,
-        robots: npt.NDArray[np.bool_],
+        grounds: list[list[list[float]]],
+        members: list[int],
+        robots: list[bool],
+        w: list[float],
     ) -> FloatArray:
-        indices = np.flatnonzero(robots)
-        points = np.stack([items[j].ground_xy[regions.members[region, j]] for j in indices])
-        weights = self._w[indices]
-        if weights.sum() <= 0.0:
-            weights = np.ones_like(weights)
-        return (weights[:, None] * points).sum(axis=0) / weights.sum()
+        # The mean of the robots' ground points in the region (their candidates ``members``),
+        # weighted by w_j (equal weights if all are 0): as ``(w[:, None] * points).sum(axis=0)
+        # / w.sum()`` on arrays (their sums over the rows run in order from 0).
+        indices = [j for j, r in enumerate(robots) if r]
+        weights = [w[j] for j in indices]
+        if _sum_floats(weights) <= 0.0:
+            weights = [1.0] * len(indices)
+        total = _sum_floats(weights)
+        x = y = 0.0
+        for wj, j in zip(weights, indices, strict=True):
+            px, py = grounds[j][members[j]]
+            x += wj * px
+            y += wj * py
+        return np.array([x / total, y / total])
 
     def step(self, measurements: Sequence[RobotMeasurement]) -> FusionOutput:
         """Run one time step of Algorithm 1.
@@ -490,37 +525,37 @@ class TeamFusion:
         """
         items = self._check(measurements)
         batch = _Candidates(items)
-        candidate_scores = batch.fused(self._lam)
+        candidate_scores = batch.fused(self._lam.tolist())
         priorities = []
-        for m, start in zip(items, batch.offsets.tolist(), strict=True):
-            priority = candidate_scores[start : start + m.num_candidates].copy()
+        for m, scores in zip(items, candidate_scores, strict=True):
+            priority = list(scores)
             if m.tracked_index is not None:
-                priority[m.tracked_index] = np.inf
+                priority[m.tracked_index] = math.inf
             priorities.append(priority)
         regions = associate(
             [m.ground_xy for m in items], self._config.association_radius_m, priorities
         )
+        members = regions.members.tolist()
         if self._flag == 0:
-            return self._search(items, batch, regions)
-        out = self._track(items, batch, regions, candidate_scores)
+            return self._search(items, batch, regions, members)
+        out = self._track(items, batch, regions, members, candidate_scores)
         if not out.decision and self._config.research_on_loss:
             # The track failed (flag is back to 0): search the same frame at once instead
             # of leaving it without a decision until the next one.
-            return self._search(items, batch, regions)
+            return self._search(items, batch, regions, members)
         return out
 
     def _output(
         self,
         regions: Association,
-        region_votes: FloatArray,
+        region_votes: list[float],
         region: int = -1,
         vote: float = 0.0,
-        fused: FloatArray | None = None,
-        start: npt.NDArray[np.bool_] | None = None,
-        terms: FloatArray | None = None,
+        fused: list[float] | None = None,
+        start: list[bool] | None = None,
+        terms: list[float] | None = None,
     ) -> FusionOutput:
-        # (``region_votes``, ``fused``, ``start`` and ``terms`` are arrays this step has
-        # just made: frozen as they are; the state arrays are copied)
+        # (the lists of this step become read-only arrays; the state arrays are copied)
         return FusionOutput(
             flag=self._flag,
             decision=region >= 0,
@@ -530,127 +565,136 @@ class TeamFusion:
             omega=tuple(self._omega.tolist()),
             voting_weights=_readonly(self._w),
             feature_weights=_readonly(self._lam),
-            fused_scores=self._zeros if fused is None else _frozen(fused),
-            vote_terms=self._zeros if terms is None else _frozen(terms),
+            fused_scores=self._zeros if fused is None else _frozen(np.array(fused)),
+            vote_terms=self._zeros if terms is None else _frozen(np.array(terms)),
             region_centres=regions.centres,  # (read-only already, as associate returns it)
-            region_votes=_frozen(region_votes),
+            region_votes=_frozen(np.array(region_votes, dtype=np.float64)),
             region_members=regions.members,  # (read-only int64 already)
             target_box_index=(
                 _frozen(regions.members[region].copy()) if region >= 0 else self._no_box
             ),
-            start_tracking=self._no_start if start is None else tuple(start.tolist()),
+            start_tracking=self._no_start if start is None else tuple(start),
         )
 
     def _search(
-        self, items: list[RobotMeasurement], batch: _Candidates, regions: Association
+        self,
+        items: list[RobotMeasurement],
+        batch: _Candidates,
+        regions: Association,
+        members: list[list[int]],
     ) -> FusionOutput:
         # Algorithm 1, lines 4-15.
         cfg = self._config
         self.reset()
-        sees = np.array(
-            [
-                any(math.isfinite(x) and math.isfinite(y) for x, y in m.ground_xy.tolist())
-                for m in items
-            ]
-        )
-        omega = self._allowed & sees
-        self._omega = omega.copy()
-        scores, present = self._region_scores(batch, regions, self._lam)
-        voters = present & omega[None, :]
-        votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * voters))
-        eligible = np.flatnonzero(voters.any(axis=1))
-        if eligible.size == 0:
+        grounds = [m.ground_xy.tolist() for m in items]
+        sees = [any(math.isfinite(x) and math.isfinite(y) for x, y in g) for g in grounds]
+        omega = [a and b for a, b in zip(self._allowed_list, sees, strict=True)]
+        self._omega = np.array(omega, dtype=bool)
+        w = self._w.tolist()
+        scores, present = _region_scores(batch.fused(self._lam.tolist()), members)
+        votes = _votes(scores, present, omega, w)
+        voting = [[p and o for p, o in zip(row, omega, strict=True)] for row in present]
+        eligible = [z for z, row in enumerate(voting) if any(row)]
+        if not eligible:
             return self._output(regions, votes)
-        best = int(eligible[np.argmax(votes[eligible])])
+        best = max(eligible, key=votes.__getitem__)  # (the first of equal votes, as argmax)
         if votes[best] < cfg.sigma:
             return self._output(regions, votes)
-        trackers = omega & present[best] & (scores[best] >= 0.0)
-        if not trackers.any():
+        here, row = present[best], scores[best]
+        trackers = [o and p and d >= 0.0 for o, p, d in zip(omega, here, row, strict=True)]
+        if not any(trackers):
             return self._output(regions, votes)
         self._flag = 1
-        self._omega = trackers
-        self._estimate = self._estimate_from(items, regions, best, trackers)
-        terms = self._w * voters[best] * scores[best]
-        return self._output(
-            regions,
-            votes,
-            best,
-            votes[best],
-            scores[best] * present[best],
-            trackers,
-            terms,
-        )
+        self._omega = np.array(trackers, dtype=bool)
+        self._estimate = self._estimate_from(grounds, members[best], trackers, w)
+        # (the arrays' w * voters * d and d * present, bools as 1.0 / 0.0)
+        terms = [(wj * float(v)) * d for wj, v, d in zip(w, voting[best], row, strict=True)]
+        fused = [d * float(p) for d, p in zip(row, here, strict=True)]
+        return self._output(regions, votes, best, votes[best], fused, trackers, terms)
 
     def _track(
         self,
         items: list[RobotMeasurement],
         batch: _Candidates,
         regions: Association,
-        candidate_scores: FloatArray,
+        members: list[list[int]],
+        candidate_scores: list[list[float]],
     ) -> FusionOutput:
         # ``candidate_scores``: every candidate's d_j under the weights at the start of the
         # step (what the association's priorities were made of), as ``batch.fused`` gives.
         # Algorithm 1, lines 16-34.
         cfg = self._config
-        omega = self._omega.copy()
+        omega = self._omega.tolist()
         if self._estimate is None:  # flag 1 always has an estimate; guard the invariant
             raise RuntimeError("TeamFusion is tracking without an estimate")
-        centres = regions.centres
-        distance = np.hypot(*(centres - self._estimate[None, :]).T)
-        inside = np.flatnonzero(distance <= cfg.gate_radius_m)
-        scores, present = self._region_scores(batch, regions, self._lam, candidate_scores)
-        if inside.size == 0:
-            votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
+        ex, ey = self._estimate.tolist()
+        distance = [_hypot(cx - ex, cy - ey) for cx, cy in regions.centres.tolist()]
+        inside = [z for z, d in enumerate(distance) if d <= cfg.gate_radius_m]
+        scores, present = _region_scores(candidate_scores, members)
+        prior_votes = _votes(scores, present, omega, self._w.tolist())
+        if not inside:
             self.reset()
-            return self._output(regions, votes)
+            return self._output(regions, prior_votes)
         # The tracked region: of the regions inside the gate, the one that holds the most
         # tracked boxes of Omega robots (the trackers follow the target), then the one they
-        # vote for most, then the nearest to the previous estimate. The nearest region
-        # alone can be a stray candidate of one robot next to the target's true region.
-        prior_votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
-        tracked = np.zeros(len(centres), dtype=np.int64)
-        for j in np.flatnonzero(omega):
-            if items[j].tracked_index is not None:
-                tracked += regions.members[:, j] == items[j].tracked_index
-        order = np.lexsort((distance[inside], -prior_votes[inside], -tracked[inside]))
-        region = int(inside[order[0]])
-        members = regions.members[region]
+        # vote for most, then the nearest to the previous estimate, then the lowest index.
+        # The nearest region alone can be a stray candidate of one robot next to the
+        # target's true region.
+        tracked = [0] * len(members)
+        for j, m in enumerate(items):
+            if omega[j] and m.tracked_index is not None:
+                for z, row in enumerate(members):
+                    tracked[z] += row[j] == m.tracked_index
+        region = min(inside, key=lambda z: (-tracked[z], -prior_votes[z], distance[z]))
+        chosen = members[region]
 
         # eqs. (11) and (15) for the robots of Omega, as one batch each (element-wise, so
         # each robot gets what its own call would give)
-        voters = np.flatnonzero(omega).tolist()
+        voters = [j for j, o in enumerate(omega) if o]
         if voters and cfg.mode in ("adaptive", "hog", "hs"):
             confidences = np.array([items[j].tracking_confidence for j in voters])
             self._w[voters] = _log_odds_weight(confidences, MAX_CONFIDENCE)
-        seen = [j for j in voters if members[j] >= 0]
+        seen = [j for j in voters if chosen[j] >= 0]
         if seen and cfg.mode in ("adaptive", "single"):
-            feature_scores = np.array([items[j].feature_scores[members[j]] for j in seen])
-            fused_before = candidate_scores[batch.offsets[seen] + members[seen]]
+            feature_scores = np.array([batch.rows[j][chosen[j]] for j in seen])
+            fused_before = np.array([candidate_scores[j][chosen[j]] for j in seen])
             self._lam[seen] = _update_finite_feature_weights(
                 feature_scores, fused_before, self._lam[seen]
             )
 
-        scores, present = self._region_scores(batch, regions, self._lam)
-        votes = np.atleast_1d(_team_vote(scores, self._w[None, :] * (present & omega)))
-        vote = float(votes[region])
+        w = self._w.tolist()
+        scores, present = _region_scores(batch.fused(self._lam.tolist()), members)
+        votes = _votes(scores, present, omega, w)
+        vote = votes[region]
         if vote < cfg.sigma:
             self.reset()
             return self._output(regions, votes)
 
-        here = present[region]
-        terms = self._w * (here & omega) * scores[region]  # (before the leavers' reset)
-        stay = omega & here & (scores[region] >= 0.0)
-        self._reinitialise(omega & ~stay)
-        initial_scores, _ = self._region_scores(batch, regions, self._initial_lambdas)
-        joiners = ~omega & self._allowed & here & (initial_scores[region] >= 0.0)
-        new_omega = stay | joiners
-        if not new_omega.any():
+        here, row = present[region], scores[region]
+        # (the arrays' w * (here & omega) * d, bools as 1.0 / 0.0; before the leavers' reset)
+        terms = [(wj * float(p and o)) * d for wj, p, o, d in zip(w, here, omega, row, strict=True)]
+        stay = [o and p and d >= 0.0 for o, p, d in zip(omega, here, row, strict=True)]
+        leavers = [o and not s for o, s in zip(omega, stay, strict=True)]
+        if any(leavers):
+            self._reinitialise(np.array(leavers, dtype=bool))
+        initial = _region_scores(batch.fused(self._initial_lambda_rows), [chosen])[0][0]
+        joiners = [
+            not o and a and p and d >= 0.0
+            for o, a, p, d in zip(omega, self._allowed_list, here, initial, strict=True)
+        ]
+        new_omega = [s or jn for s, jn in zip(stay, joiners, strict=True)]
+        if not any(new_omega):
             self.reset()
             return self._output(regions, votes)
-        fused = np.where(joiners, initial_scores[region], scores[region]) * here
-        restart = joiners.copy()
-        for j in np.flatnonzero(stay):
-            restart[j] = items[j].tracked_index != int(members[j])
-        self._omega = new_omega
-        self._estimate = self._estimate_from(items, regions, region, new_omega)
+        fused = [
+            (d0 if jn else d) * float(p)
+            for d0, d, jn, p in zip(initial, row, joiners, here, strict=True)
+        ]
+        restart = list(joiners)
+        for j, s in enumerate(stay):
+            if s:
+                restart[j] = items[j].tracked_index != chosen[j]
+        self._omega = np.array(new_omega, dtype=bool)
+        grounds = [m.ground_xy.tolist() for m in items]
+        self._estimate = self._estimate_from(grounds, chosen, new_omega, w)
         return self._output(regions, votes, region, vote, fused, restart, terms)

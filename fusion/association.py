@@ -357,6 +357,16 @@ def boxes_to_ground_many(
     return points, eyes
 
 
+def _hypot(x: float, y: float) -> float:
+    """``np.hypot`` of two floats, bit for bit: the C library's ``hypot``, which complex
+    ``abs`` calls too, several times faster than a numpy call on scalars (inf beyond the
+    largest float, where ``abs`` raises)."""
+    try:
+        return abs(complex(x, y))
+    except OverflowError:
+        return math.inf
+
+
 @dataclass(frozen=True, eq=False)
 class Association:
     """World regions found by :func:`associate`.
@@ -428,8 +438,7 @@ def associate(
             prios.append(values)
 
     # (plain floats: a step has a handful of candidates, and numpy's per-call cost would
-    # dominate; the arithmetic is that of arrays, and the distance is np.hypot's: the C
-    # library's hypot, which complex abs calls too, several times faster on two floats)
+    # dominate; the arithmetic, and the distance (``_hypot``), are those of arrays)
     coords = [p.tolist() for p in points]
     order = []
     for j, rows_j in enumerate(coords):
@@ -450,10 +459,7 @@ def associate(
                 continue
             c = counts[m]
             sx, sy = sums[m]
-            try:
-                distance = abs(complex(sx / c - px, sy / c - py))
-            except OverflowError:  # (beyond the largest float: np.hypot's inf)
-                distance = math.inf
+            distance = _hypot(sx / c - px, sy / c - py)
             if distance <= radius_m and distance < best_distance:
                 best, best_distance = m, distance
         if best == -1:

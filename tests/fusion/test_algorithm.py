@@ -551,3 +551,20 @@ def test_measurement_validation():
         fusion.step([NOTHING, NOTHING])
     with pytest.raises(ValueError, match="columns"):
         fusion.step([NOTHING, NOTHING, RobotMeasurement.empty(num_features=3)])
+
+
+def test_the_state_machines_float_sums_equal_numpys_bit_for_bit():
+    # Algorithm 1 runs eqs. (1) and (2) on lists of floats: the sums must be numpy's, in
+    # its order (one by one below 8 terms, pairwise from 8), zero signs included.
+    from fusion.algorithm import _sum_floats, _weighted_sum_floats
+    from fusion.equations import _weighted_sum_of_finite
+
+    rng = np.random.default_rng(2)
+    for n in list(range(12)) * 40:
+        values = rng.uniform(-1, 1, n) * 10.0 ** rng.uniform(-8, 8, n)
+        values[rng.random(n) < 0.2] = -0.0
+        weights = rng.uniform(0, 2, n) * (rng.random(n) < 0.7)
+        weights[rng.random(n) < 0.1] = -0.0
+        got = np.float64(_weighted_sum_floats(weights.tolist(), values.tolist()))
+        assert got.tobytes() == np.float64(_weighted_sum_of_finite(values, weights)).tobytes()
+        assert np.float64(_sum_floats(values.tolist())).tobytes() == values.sum().tobytes()
