@@ -510,7 +510,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 fused = m.scores @ out.feature_weights[j]
                 best = int(np.argmax(fused))
                 v[j, ix["cand_score"]] = fused[best] / 2.0
-                self._box_fields(v[j], "cand", m.boxes[best])
+                self._box_fields(v[j], "cand", m.boxes[best].tolist())
 
     def _box_fields(self, v: np.ndarray, prefix: str, box: Any) -> None:
         """``{prefix}_visible`` = 1 and the box's centre and size relative to the image."""
@@ -528,7 +528,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         out = self._fused
         if not out.decision or out.target_box_index[j] < 0:
             return None
-        return tuple(float(b) for b in self._measurements[j].boxes[out.target_box_index[j]])
+        return tuple(self._measurements[j].boxes[out.target_box_index[j]].tolist())
 
     def fusion_state(self) -> dict[str, Any]:
         """The whole fusion state of the current step (what ``info["fusion"]`` holds)."""
@@ -537,14 +537,12 @@ class MultiRobotTrackingEnv(ParallelEnv):
             "V": float(out.V),
             "flag": int(out.flag),
             "decision": bool(out.decision),
-            "omega": tuple(bool(o) for o in out.omega),
-            "voting_weights": tuple(float(w) for w in out.voting_weights),
-            "feature_weights": tuple(tuple(float(v) for v in row) for row in out.feature_weights),
-            "fused_scores": tuple(float(d) for d in out.fused_scores),
-            "vote_terms": tuple(float(t) for t in out.vote_terms),
-            "estimate_xy": None
-            if out.estimate_xy is None
-            else (float(out.estimate_xy[0]), float(out.estimate_xy[1])),
+            "omega": out.omega,  # (a tuple of bools)
+            "voting_weights": tuple(out.voting_weights.tolist()),
+            "feature_weights": tuple(tuple(row) for row in out.feature_weights.tolist()),
+            "fused_scores": tuple(out.fused_scores.tolist()),
+            "vote_terms": tuple(out.vote_terms.tolist()),
+            "estimate_xy": None if out.estimate_xy is None else tuple(out.estimate_xy.tolist()),
             "tracking_confidences": tuple(m.tracking_confidence for m in self._measurements),
             "boxes": tuple(self.decided_box(j) for j in range(NUM_ROBOTS)),
             "num_candidates": tuple(len(m.boxes) for m in self._measurements),
@@ -562,26 +560,27 @@ class MultiRobotTrackingEnv(ParallelEnv):
             box = cv2.boundingRect(target)
         names = world.object_names
         in_view = tuple(sorted(names[i] for i in present if i in names))
-        tx, ty, tyaw = world.object_poses[0]
+        tx, ty, tyaw = world.object_poses[0].tolist()
         return {
-            "target_xy": (float(tx), float(ty)),
-            "target_yaw": float(tyaw),
+            "target_xy": (tx, ty),
+            "target_yaw": tyaw,
             "visible_fraction": float(self._visible[j]),
             "target_box": box,
             "target_pixels": int(pixels),
             "objects_in_view": in_view,
-            "robot_pose": tuple(float(v) for v in world.robot_poses[j]),
+            "robot_pose": tuple(world.robot_poses[j].tolist()),
             "decision_on_target": self._on_target,
         }
 
     def _infos(self, components: dict[str, float], own: np.ndarray) -> dict[str, dict]:
         fusion = self.fusion_state()
+        own_rewards, collided = own.tolist(), self._collided.tolist()
         return {
             agent: {
                 "ground_truth": self.ground_truth(j),
                 "fusion": fusion,
-                "reward_components": {**components, "own": float(own[j])},
-                "collided": bool(self._collided[j]),
+                "reward_components": {**components, "own": own_rewards[j]},
+                "collided": collided[j],
                 "cycle": self._cycle,
             }
             for j, agent in enumerate(self.possible_agents)
