@@ -342,6 +342,15 @@ def floor_colour(
     return None
 
 
+def _colour_range(
+    rgb: tuple[int, int, int], tolerance: int
+) -> tuple[tuple[int, int, int], tuple[int, int, int]]:
+    """``cv2.inRange`` bounds of the colours within ``tolerance`` of ``rgb`` per channel."""
+    r, g, b = rgb
+    low = (max(r - tolerance, 0), max(g - tolerance, 0), max(b - tolerance, 0))
+    return low, (min(r + tolerance, 255), min(g + tolerance, 255), min(b + tolerance, 255))
+
+
 def _hs_from_bounds(
     hsv: NDArray[np.uint8],
     bounds: list[tuple[int, int, int, int]],
@@ -356,20 +365,15 @@ def _hs_from_bounds(
     if n == 0:
         return out
     # the mask of kept pixels (255), over the rectangle that holds every crop
-    ux0, uy0 = min(b[0] for b in bounds), min(b[1] for b in bounds)
-    ux1, uy1 = max(b[2] for b in bounds), max(b[3] for b in bounds)
+    x0s, y0s, x1s, y1s = zip(*bounds, strict=True)
+    ux0, uy0, ux1, uy1 = min(x0s), min(y0s), max(x1s), max(y1s)
     rect = hsv[uy0:uy1, ux0:ux1]
     bright = cv2.inRange(rect, (0, 0, HS_MIN_VALUE), (255, 255, 255))
     # hue turned by HS_HUE_OFFSET (saturation and value unchanged): bins centred on hue 0
     shifted = cv2.LUT(rect, _hue_offset_lut())
     floor = None if image is None else floor_colour(image)
     if floor is not None:
-        tol = HS_FLOOR_TOLERANCE
-        on_floor = cv2.inRange(
-            image[uy0:uy1, ux0:ux1],
-            tuple(max(c - tol, 0) for c in floor),
-            tuple(min(c + tol, 255) for c in floor),
-        )
+        on_floor = cv2.inRange(image[uy0:uy1, ux0:ux1], *_colour_range(floor, HS_FLOOR_TOLERANCE))
         cv2.subtract(bright, on_floor, dst=bright)  # 255 - 255 = 0: floor pixels left out
     # the counts of every crop straight into its row of ``out`` (a contiguous view)
     for i, (x0, y0, x1, y1) in enumerate(bounds):

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.checks import check_number
-from perception.features import floor_colour
+from perception.features import _colour_range, floor_colour
 
 __all__ = ["FreeSpace", "FreeSpaceConfig"]
 
@@ -193,12 +193,7 @@ class FreeSpace:
                 return self._blocked.copy()
             colour = int(values[mode])
             rgb = ((colour >> 16) & 255, (colour >> 8) & 255, colour & 255)
-        tol = cfg.colour_tolerance
-        floor = cv2.inRange(
-            image[self._top :],
-            tuple(max(c - tol, 0) for c in rgb),
-            tuple(min(c + tol, 255) for c in rgb),
-        )
+        floor = cv2.inRange(image[self._top :], *_colour_range(rgb, cfg.colour_tolerance))
         lowest = (self._row_numbers * (floor == 0)).max(axis=0)  # see __init__
         ranges = self._range_table[lowest, self._columns]
         return np.minimum.reduceat(ranges, self._sector_starts)
