@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/throughput.py [--json FILE] [--steps N] [--rounds R] [--scaling]
+    python benchmarks/throughput.py [--json FILE] [--steps N] [--rounds R] [--scaling] [--replay]
 
 Measured in one run on the same seeded ``hard`` scene at the default resolution (ratios are
 what count on a noisy shared machine):
@@ -30,6 +30,13 @@ what count on a noisy shared machine):
   instead of random commands (its floor replays the applied commands). Random commands
   rarely keep a lock, so the trackers seldom run; under a policy that follows the target
   they run most of the time.
+
+``--replay`` adds the step's overhead (ms per step beyond its ``world`` and ``render``
+stages) live and with the run's rendered frames replayed from memory, the same trajectory
+with the renderer no longer running between the steps (``live_overhead_ms_per_step``,
+``replay_overhead_ms_per_step``, medians of ``--rounds`` alternating pairs), and the ratios
+they give on the live floor (``live_ratio``, ``replay_ratio``): the renderer evicts the rest
+of the step's code and data from the caches, and the difference is what that costs.
 
 ``--scaling`` adds how the step cost grows with the camera resolution (64x48 to 320x240)
 and with the number of look-alikes (the table in ``benchmarks/README.md``; each row is the
@@ -121,6 +128,64 @@ def env_steps_per_s(
     ms["perception.other"] = 1000.0 * (stages["perception"] - sum(percep.values())) / steps
     ms["glue"] = 1000.0 * total / steps - sum(ms.values())
     return steps / total, ms, applied
+
+
+def _overhead_run(steps: int, seed: int, frames: list | None = None) -> tuple[float, float, list]:
+    """One run of ``steps`` env steps with random commands: the overhead (ms per step beyond
+    the step's own ``world`` and ``render`` stages), the floor's ms per step (those two
+    stages), and the rendered frames. With ``frames`` (a previous run's, same seed) the
+    world's render hands them back instead of rendering: the trajectory is the same bit
+    for bit, but the renderer no longer runs between the steps."""
+    env = envs.parallel_env("hard", max_cycles=steps + 1)
+    env.reset(seed=seed)
+    world = env.world
+    render = world.render
+    recorded: list = []
+    if frames is None:
+
+        def record(j: int):
+            recorded.append(render(j))
+            return recorded[-1]
+
+        world.render = record
+    else:
+        replayed = iter(frames)
+        world.render = lambda j: next(replayed)
+    rng = np.random.default_rng(0)
+    agents = env.possible_agents
+    before = env.stage_seconds()
+    total = 0.0
+    for _ in range(steps):
+        a = _actions(rng)
+        t0 = time.perf_counter()
+        env.step({agent: a[j] for j, agent in enumerate(agents)})
+        total += time.perf_counter() - t0
+    stages = {k: v - before[k] for k, v in env.stage_seconds().items()}
+    env.close()
+    floor = stages["world"] + stages["render"]
+    return 1000.0 * (total - floor) / steps, 1000.0 * floor / steps, recorded
+
+
+def replay_overheads(steps: int, seed: int, rounds: int) -> dict[str, float]:
+    """The step's overhead live and with its rendered frames replayed from memory (see
+    ``_overhead_run``), medians of ``rounds`` alternating pairs. The renderer runs first in
+    every live step and evicts the rest of the step's code and data from the caches; the
+    difference is what that costs. ``replay_ratio`` puts the replayed overhead on the live
+    floor: the ratio the step would have without that interference."""
+    live, replay, floors = [], [], []
+    frames = _overhead_run(steps, seed)[2]
+    for _ in range(rounds):
+        over, floor, _ = _overhead_run(steps, seed)
+        live.append(over)
+        floors.append(floor)
+        replay.append(_overhead_run(steps, seed, frames)[0])
+    floor, live_ms, replay_ms = (float(np.median(v)) for v in (floors, live, replay))
+    return {
+        "live_overhead_ms_per_step": live_ms,
+        "replay_overhead_ms_per_step": replay_ms,
+        "live_ratio": floor / (floor + live_ms),
+        "replay_ratio": floor / (floor + replay_ms),
+    }
 
 
 def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int, n_workers: int = 0) -> float:
@@ -233,6 +298,11 @@ def main(argv: list[str] | None = None) -> dict:
         help="env copies of the 2-process VecEnv (default: %(default)s)",
     )
     parser.add_argument("--scaling", action="store_true", help="resolution/look-alike tables")
+    parser.add_argument(
+        "--replay",
+        action="store_true",
+        help="also the overhead with the rendered frames replayed (the renderer's cache cost)",
+    )
     args = parser.parse_args(argv)
     if args.steps < 10:
         parser.error(f"--steps must be >= 10, got {args.steps}")
@@ -314,6 +384,8 @@ def main(argv: list[str] | None = None) -> dict:
                 "ppo_to_vec_ratio": ppo / med["two"],
             }
         )
+    if args.replay:
+        result.update(replay_overheads(args.steps, args.seed, args.rounds))
     if args.scaling:
         result["scaling"] = scaling(max(10, args.steps // 3), args.seed)
     for k, v in result.items():
