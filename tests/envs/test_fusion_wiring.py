@@ -1,5 +1,7 @@
 """The fusion state inside the env: observations, reward, info (paper scene, scripted)."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -162,3 +164,16 @@ def test_the_env_passes_fusion_only_measurements_that_pass_its_checks(monkeypatc
         env.step({a: rng.uniform(-0.3, 1.0, 2) for a in env.agents})
     env.close()
     assert seen["steps"] == 3 * 61 and seen["tracked"] > 0  # reset and 60 steps
+
+
+def test_the_float_division_of_the_candidate_points_is_numpys():
+    from envs.parallel_env import _divide
+
+    values = [0.0, -0.0, 1.5, -2.0, 1e-300, math.inf, -math.inf, math.nan]
+    with np.errstate(all="ignore"):
+        for a in values:
+            for b in values:
+                expected = np.float64(a) / np.float64(b)
+                assert np.float64(_divide(a, b)).tobytes() == expected.tobytes() or (
+                    math.isnan(expected) and math.isnan(_divide(a, b))
+                ), (a, b)

@@ -568,3 +568,27 @@ def test_the_state_machines_float_sums_equal_numpys_bit_for_bit():
         got = np.float64(_weighted_sum_floats(weights.tolist(), values.tolist()))
         assert got.tobytes() == np.float64(_weighted_sum_of_finite(values, weights)).tobytes()
         assert np.float64(_sum_floats(values.tolist())).tobytes() == values.sum().tobytes()
+
+
+def test_zero_voting_weights_with_sigma_zero_leave_nobody_to_track():
+    # The only way no robot is left after the exits: w = 0 (V = 0 >= sigma = 0) and every
+    # voter's d_j < 0. A searching step then makes no decision, a tracking step resets.
+    fusion = TeamFusion(FusionConfig(sigma=0.0, initial_voting_weight=0.0))
+    out = fusion.step([see([TARGET], [-0.4, -0.2]), see([near(0.1)], [-0.6, 0.2]), NOTHING])
+    assert not out.decision and out.flag == 0 and out.V == 0.0
+    # (Omega stays the robots that detect the area, as the searching step defines it)
+    assert out.region_votes.tolist() == [0.0] and out.omega == (True, True, False)
+    out = fusion.step([see([TARGET], [0.4, 0.2]), see([near(0.1)], [0.6, 0.2]), NOTHING])
+    assert out.decision and out.flag == 1 and out.V == 0.0 and out.omega == (True, True, False)
+    # tracking, confidence 0 (eq. 11: w = 0) and both scores now negative: both exit
+    out = fusion.step(
+        [
+            see([TARGET], [-0.4, -0.2], tracked=0, confidence=0.0),
+            see([near(0.1)], [-0.6, -0.2], tracked=0, confidence=0.0),
+            NOTHING,
+        ]
+    )
+    assert not out.decision and out.flag == 0 and out.omega == (False, False, False)
+    assert fusion.estimate_xy is None
+    np.testing.assert_array_equal(fusion.voting_weights, [0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(fusion.feature_weights, np.full((3, 2), 0.5))
