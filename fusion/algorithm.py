@@ -127,17 +127,17 @@ def _region_scores(
     return scores, present
 
 
-def _votes(
-    scores: list[list[float]], present: list[list[bool]], omega: list[bool], w: list[float]
-) -> list[float]:
-    """``V(z)`` (eq. 2) of every region over the robots of Omega with a candidate in it
-    (the arrays' weights ``w * voters`` are ``w_j`` or a zero, which adds 0 either way)."""
+def _voters(present: list[list[bool]], omega: list[bool]) -> list[list[bool]]:
+    """Per region and robot: the robot is in Omega and has a candidate in the region."""
+    return [[p and o for p, o in zip(row, omega, strict=True)] for row in present]
+
+
+def _votes(scores: list[list[float]], voters: list[list[bool]], w: list[float]) -> list[float]:
+    """``V(z)`` (eq. 2) of every region over its ``voters`` (the arrays' weights
+    ``w * voters`` are ``w_j`` or a zero, which adds 0 either way)."""
     return [
-        _weighted_sum_floats(
-            [wj if p and o else 0.0 for wj, p, o in zip(w, row_present, omega, strict=True)],
-            row_scores,
-        )
-        for row_scores, row_present in zip(scores, present, strict=True)
+        _weighted_sum_floats([wj if v else 0.0 for wj, v in zip(w, row, strict=True)], values)
+        for values, row in zip(scores, voters, strict=True)
     ]
 
 
@@ -592,8 +592,8 @@ class TeamFusion:
         self._omega = np.array(omega, dtype=bool)
         w = self._w.tolist()
         scores, present = _region_scores(batch.fused(self._lam.tolist()), members)
-        votes = _votes(scores, present, omega, w)
-        voting = [[p and o for p, o in zip(row, omega, strict=True)] for row in present]
+        voting = _voters(present, omega)
+        votes = _votes(scores, voting, w)
         eligible = [z for z, row in enumerate(voting) if any(row)]
         if not eligible:
             return self._output(regions, votes)
@@ -631,7 +631,8 @@ class TeamFusion:
         distance = [_hypot(cx - ex, cy - ey) for cx, cy in regions.centres.tolist()]
         inside = [z for z, d in enumerate(distance) if d <= cfg.gate_radius_m]
         scores, present = _region_scores(candidate_scores, members)
-        prior_votes = _votes(scores, present, omega, self._w.tolist())
+        voting = _voters(present, omega)  # (the same after eqs. 11 and 15: members, omega)
+        prior_votes = _votes(scores, voting, self._w.tolist())
         if not inside:
             self.reset()
             return self._output(regions, prior_votes)
@@ -663,8 +664,8 @@ class TeamFusion:
             )
 
         w = self._w.tolist()
-        scores, present = _region_scores(batch.fused(self._lam.tolist()), members)
-        votes = _votes(scores, present, omega, w)
+        scores, _ = _region_scores(batch.fused(self._lam.tolist()), members)
+        votes = _votes(scores, voting, w)
         vote = votes[region]
         if vote < cfg.sigma:
             self.reset()
@@ -672,12 +673,17 @@ class TeamFusion:
 
         here, row = present[region], scores[region]
         # (the arrays' w * (here & omega) * d, bools as 1.0 / 0.0; before the leavers' reset)
-        terms = [(wj * float(p and o)) * d for wj, p, o, d in zip(w, here, omega, row, strict=True)]
+        terms = [(wj * float(v)) * d for wj, v, d in zip(w, voting[region], row, strict=True)]
         stay = [o and p and d >= 0.0 for o, p, d in zip(omega, here, row, strict=True)]
         leavers = [o and not s for o, s in zip(omega, stay, strict=True)]
         if any(leavers):
             self._reinitialise(np.array(leavers, dtype=bool))
-        initial = _region_scores(batch.fused(self._initial_lambda_rows), [chosen])[0][0]
+        # d_j(z*) with the initial weights, for the robots that may join (eq. 1 for each
+        # robot's candidate in z* only, 0 where it has none)
+        initial = [
+            _weighted_sum_floats(lam, batch.rows[j][i]) if i >= 0 else 0.0
+            for j, (lam, i) in enumerate(zip(self._initial_lambda_rows, chosen, strict=True))
+        ]
         joiners = [
             not o and a and p and d >= 0.0
             for o, a, p, d in zip(omega, self._allowed_list, here, initial, strict=True)
