@@ -23,6 +23,13 @@ what count on a noisy shared machine):
   ``vec_speedup_2proc_1copy``: 2 copies, one per worker, against 1 copy in-process (the
   lock-step VecEnv waits for the slower worker each step, and one copy's step time varies
   more than the sum over two);
+- ``machine_speedup_2proc``: what the machine gives two processes that do not talk to
+  each other: two processes, each stepping ``--vec-copies / 2`` copies in-process for
+  ``--steps / 40`` seconds from a common start, against one such process alone (medians of
+  3 runs, alternating with the VecEnv's); the ceiling of ``vec_speedup_2proc`` on this
+  machine. ``vec_efficiency_2proc`` (median over the rounds of each round's
+  ``vec_speedup_2proc`` / ``machine_speedup_2proc``) is the share of it that the VecEnv
+  reaches (its pipes and lock-step waits cost the rest);
 - ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv, and its ratio to
   ``vec_agent_steps_per_s``;
 - ``heuristic_ratio`` (with ``heuristic_env_steps_per_s``, ``heuristic_floor_steps_per_s``
@@ -207,6 +214,66 @@ def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int, n_workers: int = 0
     return steps * vec.num_envs / total
 
 
+def _steady_rate(n_copies: int, seed: int, duration_s: float, barrier, results) -> None:
+    """Child process of :func:`concurrent_agent_steps_per_s`: robot steps/s of
+    ``n_copies`` in-process copies, stepped for ``duration_s`` once every child is ready."""
+    from agents.sb3_vec import MultiRobotVecEnv
+
+    vec = MultiRobotVecEnv("hard", n_envs=n_copies, seed=seed, subprocess=False)
+    vec.reset()
+    actions = np.random.default_rng(0).uniform(-1, 1, (vec.num_envs, 2)).astype(np.float32)
+    vec.step(actions)  # warm-up, as in vec_agent_steps_per_s
+    barrier.wait()
+    start = time.perf_counter()
+    steps = 0
+    while time.perf_counter() - start < duration_s:
+        vec.step(actions)
+        steps += 1
+    results.put(steps * vec.num_envs / (time.perf_counter() - start))
+    vec.close()
+
+
+def concurrent_agent_steps_per_s(
+    processes: int, n_copies: int, seed: int, duration_s: float
+) -> float:
+    """Summed robot steps/s of ``processes`` processes that do not talk to each other, each
+    stepping ``n_copies`` copies in-process for ``duration_s`` from a common start. Two
+    against one is what the machine's cores give: no pipes and no lock-step, the ceiling of
+    ``vec_speedup_2proc`` on this machine."""
+    import multiprocessing as mp
+    import queue
+
+    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn")
+    barrier, results = ctx.Barrier(processes), ctx.Queue()
+    children = [
+        ctx.Process(
+            target=_steady_rate, args=(n_copies, seed, duration_s, barrier, results), daemon=True
+        )
+        for _ in range(processes)
+    ]
+    for child in children:
+        child.start()
+    deadline = time.perf_counter() + 120.0 + 2.0 * duration_s
+    rates: list[float] = []
+    try:
+        while len(rates) < processes:
+            try:
+                rates.append(results.get(timeout=1.0))
+            except queue.Empty:
+                failed = any(child.exitcode not in (None, 0) for child in children)
+                if failed or time.perf_counter() > deadline:
+                    raise RuntimeError(
+                        "a concurrent_agent_steps_per_s process gave no rate (exit codes "
+                        f"{[child.exitcode for child in children]}; None: still running)"
+                    ) from None
+    finally:
+        for child in children:
+            child.join(timeout=30.0)
+            if child.is_alive():
+                child.terminate()
+    return sum(rates)
+
+
 def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int, n_workers: int) -> float:
     import torch
     from stable_baselines3 import PPO
@@ -365,13 +432,24 @@ def main(argv: list[str] | None = None) -> dict:
         # The machine is shared and noisy: alternate the two set-ups and take medians.
         k = args.vec_copies
         vec_steps = max(5, args.steps // k)
-        runs: dict[str, list[float]] = {"one": [], "two": [], "one_1": [], "two_1": []}
+        duration = max(2.0, args.steps / 40.0)
+        names = ("one", "two", "one_1", "two_1", "machine_1", "machine_2")
+        runs: dict[str, list[float]] = {name: [] for name in names}
         for _ in range(3):
             runs["one"].append(vec_agent_steps_per_s(k, vec_steps, args.seed))
             runs["two"].append(vec_agent_steps_per_s(k, vec_steps, args.seed, n_workers=2))
             runs["one_1"].append(vec_agent_steps_per_s(1, args.steps // 2, args.seed))
             runs["two_1"].append(vec_agent_steps_per_s(2, args.steps // 2, args.seed, 2))
+            runs["machine_1"].append(concurrent_agent_steps_per_s(1, k // 2, args.seed, duration))
+            runs["machine_2"].append(concurrent_agent_steps_per_s(2, k // 2, args.seed, duration))
         med = {name: float(np.median(v)) for name, v in runs.items()}
+        # each round's VecEnv speedup over the same round's machine speedup
+        efficiency = [
+            (two / one) / (m2 / m1)
+            for one, two, m1, m2 in zip(
+                runs["one"], runs["two"], runs["machine_1"], runs["machine_2"], strict=True
+            )
+        ]
         ppo = ppo_agent_steps_per_s(k, args.steps * 3, args.seed, n_workers=2)
         result.update(
             {
@@ -382,6 +460,10 @@ def main(argv: list[str] | None = None) -> dict:
                 "vec_speedup_2proc_1copy": med["two_1"] / med["one_1"],
                 "ppo_agent_steps_per_s": ppo,
                 "ppo_to_vec_ratio": ppo / med["two"],
+                "machine_agent_steps_per_s_1proc": med["machine_1"],
+                "machine_agent_steps_per_s_2proc": med["machine_2"],
+                "machine_speedup_2proc": med["machine_2"] / med["machine_1"],
+                "vec_efficiency_2proc": float(np.median(efficiency)),
             }
         )
     if args.replay:
