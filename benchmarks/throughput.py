@@ -30,8 +30,10 @@ what count on a noisy shared machine):
   machine. ``vec_efficiency_2proc`` (median over the rounds of each round's
   ``vec_speedup_2proc`` / ``machine_speedup_2proc``) is the share of it that the VecEnv
   reaches (its pipes and lock-step waits cost the rest);
-- ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv, and its ratio to
-  ``vec_agent_steps_per_s``;
+- ``ppo_agent_steps_per_s``: PPO learning on that 2-process VecEnv (median of 3 runs, one
+  per round), and ``ppo_to_vec_ratio``, the median of each round's PPO rate over the same
+  round's ``vec_agent_steps_per_s`` (one PPO run of a few seconds on a drifting machine
+  swung by a third between the benchmark's runs);
 - ``heuristic_ratio`` (with ``heuristic_env_steps_per_s``, ``heuristic_floor_steps_per_s``
   and the stages): the same floor/env comparison with the ``heuristic`` policy driving
   instead of random commands (its floor replays the applied commands). Random commands
@@ -433,7 +435,7 @@ def main(argv: list[str] | None = None) -> dict:
         k = args.vec_copies
         vec_steps = max(5, args.steps // k)
         duration = max(2.0, args.steps / 40.0)
-        names = ("one", "two", "one_1", "two_1", "machine_1", "machine_2")
+        names = ("one", "two", "one_1", "two_1", "machine_1", "machine_2", "ppo")
         runs: dict[str, list[float]] = {name: [] for name in names}
         for _ in range(3):
             runs["one"].append(vec_agent_steps_per_s(k, vec_steps, args.seed))
@@ -442,15 +444,16 @@ def main(argv: list[str] | None = None) -> dict:
             runs["two_1"].append(vec_agent_steps_per_s(2, args.steps // 2, args.seed, 2))
             runs["machine_1"].append(concurrent_agent_steps_per_s(1, k // 2, args.seed, duration))
             runs["machine_2"].append(concurrent_agent_steps_per_s(2, k // 2, args.seed, duration))
+            runs["ppo"].append(ppo_agent_steps_per_s(k, args.steps * 3, args.seed, n_workers=2))
         med = {name: float(np.median(v)) for name, v in runs.items()}
-        # each round's VecEnv speedup over the same round's machine speedup
+        # each round's quotients: the VecEnv's speedup over the machine's, PPO over the VecEnv
         efficiency = [
             (two / one) / (m2 / m1)
             for one, two, m1, m2 in zip(
                 runs["one"], runs["two"], runs["machine_1"], runs["machine_2"], strict=True
             )
         ]
-        ppo = ppo_agent_steps_per_s(k, args.steps * 3, args.seed, n_workers=2)
+        ppo_ratio = [ppo / two for ppo, two in zip(runs["ppo"], runs["two"], strict=True)]
         result.update(
             {
                 "vec_copies": k,
@@ -458,8 +461,8 @@ def main(argv: list[str] | None = None) -> dict:
                 "vec_agent_steps_per_s": med["two"],
                 "vec_speedup_2proc": med["two"] / med["one"],
                 "vec_speedup_2proc_1copy": med["two_1"] / med["one_1"],
-                "ppo_agent_steps_per_s": ppo,
-                "ppo_to_vec_ratio": ppo / med["two"],
+                "ppo_agent_steps_per_s": med["ppo"],
+                "ppo_to_vec_ratio": float(np.median(ppo_ratio)),
                 "machine_agent_steps_per_s_1proc": med["machine_1"],
                 "machine_agent_steps_per_s_2proc": med["machine_2"],
                 "machine_speedup_2proc": med["machine_2"] / med["machine_1"],
