@@ -222,6 +222,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._np_random: np.random.Generator | None = None
         self._layout: Layout | None = None
         self._frames: list[CameraFrame] = []
+        self._present: list[list[int]] = []  # segmentation ids in each frame (ground truth)
         self._last_commands = np.zeros((NUM_ROBOTS, 2))
         self._collided = np.zeros(NUM_ROBOTS, dtype=bool)
         self._cycle = 0
@@ -300,8 +301,10 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 f"actions must have exactly the keys {self.agents}; "
                 f"missing {missing}, unexpected {extra}"
             )
-        out = np.zeros((NUM_ROBOTS, 2))
-        for j, agent in enumerate(self.possible_agents):
+        # Plain floats on the six numbers: numpy's per-call cost would be most of the time
+        # (float() rounds any real dtype to float64 as numpy's cast does).
+        rows = []
+        for agent in self.possible_agents:
             a = actions[agent]
             if isinstance(a, (str, bytes)) or a is None:
                 raise TypeError(
@@ -318,14 +321,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
                     f"action of {agent} must have shape (2,) (forward speed, turn "
                     f"rate), got shape {arr.shape}"
                 )
-            out[j] = arr  # (as float64)
-        finite = np.isfinite(out)
-        if not finite.all():
-            j = int(np.flatnonzero(~finite.all(axis=1))[0])
-            raise ValueError(
-                f"action of {self.possible_agents[j]} must be finite, got {out[j].tolist()}"
-            )
-        return np.clip(out, -1.0, 1.0, out=out)
+            rows.append([float(v) for v in arr.tolist()])
+        for agent, (speed, turn) in zip(self.possible_agents, rows, strict=True):
+            if not (math.isfinite(speed) and math.isfinite(turn)):
+                raise ValueError(f"action of {agent} must be finite, got {[speed, turn]}")
+        return np.array([[min(max(v, -1.0), 1.0) for v in row] for row in rows])
 
     def step(self, actions: dict[str, np.ndarray]):
         commands = self.validate_actions(actions)
@@ -384,7 +384,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 perception.stop_tracking()
         t4 = perf_counter()
         # Ground truth: evaluation and reward only.
-        self._visible = world.visible_fractions(self._frames)
+        self._present = [_ids_present(f.seg) for f in self._frames]
+        self._visible = self._visible_fractions()
         stages = self._stage_seconds
         stages["render"] += t1 - t0
         stages["perception"] += t2 - t1
@@ -398,6 +399,17 @@ class MultiRobotTrackingEnv(ParallelEnv):
             and out.estimate_xy is not None
             and np.hypot(out.estimate_xy[0] - tx, out.estimate_xy[1] - ty) <= ON_TARGET_RADIUS_M
         )
+
+    def _visible_fractions(self) -> np.ndarray:
+        """Every robot's ``World.visible_fraction`` of the current frames (3,). A frame whose
+        mask has no target pixel shows none of the target's points (0), so only the frames
+        with one are projected (the projection is per frame: the same numbers either way)."""
+        target = self._world.body_ids[0]
+        seen = [k for k, ids in enumerate(self._present) if target in ids]
+        visible = np.zeros(NUM_ROBOTS)
+        if seen:
+            visible[seen] = self._world.visible_fractions([self._frames[k] for k in seen])
+        return visible
 
     def _reward_components(self) -> tuple[dict[str, float], np.ndarray]:
         """The team reward's components (documented in the README) and each robot's own
@@ -552,7 +564,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         """Ground truth for robot ``j`` (evaluation and reward only, never an agent input)."""
         world = self._world
         seg = self._frames[j].seg
-        present = _ids_present(seg)
+        present = self._present[j]  # (the frame's ids, found once per step in _sense)
         pixels, box = 0, None
         if world.body_ids[0] in present:  # (the mask pass only for frames with the target)
             target = (seg == world.body_ids[0]).view(np.uint8)

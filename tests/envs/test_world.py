@@ -299,3 +299,22 @@ def test_visibility_reward_matches_visible_fractions():
         collisions = sum(infos[a]["collided"] for a in envs.AGENTS)
         expected = np.mean(fractions) - env.config.collision_penalty * collisions
         assert all(r == pytest.approx(expected) for r in rew.values())
+
+
+def test_env_visible_fractions_equal_the_worlds_for_every_frame():
+    """The env projects the target's points only into frames whose mask holds a target
+    pixel; every robot's fraction is still, bit for bit, World.visible_fractions of all
+    three frames (the rollout has steps with the target in none, some and all frames)."""
+    env = envs.parallel_env("hard", max_cycles=200)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    target, counts = env.world.body_ids[0], set()
+    for _ in range(140):
+        a = rng.uniform(-1, 1, (3, 2))
+        _, _, _, _, infos = env.step({ag: a[j] for j, ag in enumerate(env.possible_agents)})
+        full = env.world.visible_fractions(env._frames)
+        got = np.array([infos[ag]["ground_truth"]["visible_fraction"] for ag in envs.AGENTS])
+        assert got.tobytes() == full.tobytes()
+        counts.add(sum(bool((f.seg == target).any()) for f in env._frames))
+    assert counts == {0, 1, 2, 3}
+    env.close()
