@@ -106,7 +106,7 @@ def _ids_present(seg: np.ndarray) -> list[int]:
 AGENTS = tuple(f"robot_{j}" for j in range(NUM_ROBOTS))
 # Robot j's teammates 1 and 2 (the other robots in index order) and their observation
 # columns per quantity.
-_MATES = np.array([[m for m in range(NUM_ROBOTS) if m != j] for j in range(NUM_ROBOTS)])
+_MATE_LISTS = [[m for m in range(NUM_ROBOTS) if m != j] for j in range(NUM_ROBOTS)]
 _MATE_COLUMNS = {
     q: [obs_table.INDEX[f"mate{k}_{q}"] for k in (1, 2)]
     for q in ("dx", "dy", "cos_rel_yaw", "sin_rel_yaw", "in_omega")
@@ -205,6 +205,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
             )
         )
         self._free_ranges = np.zeros((NUM_ROBOTS, obs_table.FREE_SECTORS))
+        self._diag = float(np.hypot(cfg.arena_x_m, cfg.arena_y_m))  # observation scale
         self._measurements: list[FrameMeasurement] = []
         self._stage_seconds = dict.fromkeys(
             (
@@ -461,70 +462,94 @@ class MultiRobotTrackingEnv(ParallelEnv):
 
     def _observations(self) -> dict[str, np.ndarray]:
         """Every robot's observation row (fields in ``envs.observations``), all robots at
-        once: one (3, SIZE) array, clipped to the bounds; robot ``j`` gets row ``j``."""
+        once: one (3, SIZE) array, clipped to the bounds; robot ``j`` gets row ``j``.
+
+        The rows are filled as plain floats (IEEE double, the operations of the array
+        formulas in the same order; ``math``'s cos, sin and atan2 and the C library's
+        hypot, as numpy's) and turned into float32 at once: numpy's per-call cost on
+        three-element columns would be most of the time."""
         cfg = self.config
         ix = obs_table.INDEX
-        poses = self._world.robot_poses
-        diag = float(np.hypot(cfg.arena_x_m, cfg.arena_y_m))
-        v = np.zeros((NUM_ROBOTS, obs_table.SIZE), dtype=np.float32)
-        x, y, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
-        c, s = np.cos(yaw), np.sin(yaw)
-        v[:, ix["self_x"]] = x / (cfg.arena_x_m / 2)
-        v[:, ix["self_y"]] = y / (cfg.arena_y_m / 2)
-        v[:, ix["self_cos_yaw"]] = c
-        v[:, ix["self_sin_yaw"]] = s
-        v[:, ix["last_speed"]] = self._last_commands[:, 0]
-        v[:, ix["last_turn"]] = self._last_commands[:, 1]
-        v[:, ix["collided"]] = self._collided
-        # teammates k = 1, 2 of robot j: the other robots in index order
-        mates = _MATES
-        dx, dy = x[mates] - x[:, None], y[mates] - y[:, None]
-        v[:, _MATE_COLUMNS["dx"]] = (c[:, None] * dx + s[:, None] * dy) / diag
-        v[:, _MATE_COLUMNS["dy"]] = (-s[:, None] * dx + c[:, None] * dy) / diag
-        rel = yaw[mates] - yaw[:, None]
-        v[:, _MATE_COLUMNS["cos_rel_yaw"]] = np.cos(rel)
-        v[:, _MATE_COLUMNS["sin_rel_yaw"]] = np.sin(rel)
-        v[:, obs_table.FREE_COLUMNS] = self._free_ranges / obs_table.FREE_MAX_RANGE_M
-        self._fusion_fields(v, x, y, yaw, diag)
+        diag = self._diag
+        poses = self._world.robot_poses.tolist()
+        commands = self._last_commands.tolist()
+        collided = self._collided.tolist()
+        free = self._free_ranges.tolist()
+        half_x, half_y = cfg.arena_x_m / 2, cfg.arena_y_m / 2
+        rows = []
+        for j, (x, y, yaw) in enumerate(poses):
+            row = [0.0] * obs_table.SIZE
+            c, s = math.cos(yaw), math.sin(yaw)
+            row[ix["self_x"]] = x / half_x
+            row[ix["self_y"]] = y / half_y
+            row[ix["self_cos_yaw"]] = c
+            row[ix["self_sin_yaw"]] = s
+            row[ix["last_speed"]], row[ix["last_turn"]] = commands[j]
+            row[ix["collided"]] = float(collided[j])
+            # teammates k = 1, 2 of robot j: the other robots in index order
+            for k, m in enumerate(_MATE_LISTS[j]):
+                mx, my, myaw = poses[m]
+                dx, dy = mx - x, my - y
+                row[_MATE_COLUMNS["dx"][k]] = (c * dx + s * dy) / diag
+                row[_MATE_COLUMNS["dy"][k]] = (-s * dx + c * dy) / diag
+                rel = myaw - yaw
+                row[_MATE_COLUMNS["cos_rel_yaw"][k]] = math.cos(rel)
+                row[_MATE_COLUMNS["sin_rel_yaw"][k]] = math.sin(rel)
+            for col, r in zip(obs_table.FREE_COLUMNS, free[j], strict=True):
+                row[col] = r / obs_table.FREE_MAX_RANGE_M
+            rows.append(row)
+        self._fusion_fields(rows, poses, diag)
+        v = np.array(rows, dtype=np.float32)
         np.clip(v, obs_table.LOW, obs_table.HIGH, out=v)
         return {agent: v[j] for j, agent in enumerate(self.possible_agents)}
 
     def _fusion_fields(
-        self, v: np.ndarray, x: np.ndarray, y: np.ndarray, yaw: np.ndarray, diag: float
+        self, rows: list[list[float]], poses: list[list[float]], diag: float
     ) -> None:
         """Fill the perception/fusion part of the observation rows (no ground truth)."""
         ix = obs_table.INDEX
         out = self._fused
-        omega = np.array(out.omega, dtype=np.float32)
-        v[:, _MATE_COLUMNS["in_omega"]] = omega[_MATES]
-        if out.decision and out.estimate_xy is not None:
-            dx, dy = out.estimate_xy[0] - x, out.estimate_xy[1] - y
-            bearing = np.arctan2(dy, dx) - yaw
-            v[:, ix["has_estimate"]] = 1.0
-            v[:, ix["estimate_range"]] = np.hypot(dx, dy) / diag
-            v[:, ix["estimate_cos_bearing"]] = np.cos(bearing)
-            v[:, ix["estimate_sin_bearing"]] = np.sin(bearing)
-        v[:, ix["team_confidence"]] = out.V / 3.0
-        v[:, ix["flag"]] = float(out.flag)
-        v[:, ix["in_omega"]] = omega
-        v[:, ix["own_score"]] = out.fused_scores / 2.0
-        v[:, ix["voting_weight"]] = out.voting_weights
-        v[:, ix["weight_hog"]] = out.feature_weights[:, 0] / 4.0
-        v[:, ix["weight_hs"]] = out.feature_weights[:, 1] / 4.0
-        for j, m in enumerate(self._measurements):
-            v[j, ix["tracking_confidence"]] = m.tracking_confidence
+        omega = [float(o) for o in out.omega]
+        decided = out.decision and out.estimate_xy is not None
+        estimate = out.estimate_xy.tolist() if decided else None
+        fused_scores = out.fused_scores.tolist()
+        voting_weights = out.voting_weights.tolist()
+        feature_weights = out.feature_weights.tolist()
+        V, flag = out.V / 3.0, float(out.flag)
+        for j, (row, (x, y, yaw), m) in enumerate(
+            zip(rows, poses, self._measurements, strict=True)
+        ):
+            for k, mate in enumerate(_MATE_LISTS[j]):
+                row[_MATE_COLUMNS["in_omega"][k]] = omega[mate]
+            if estimate is not None:
+                dx, dy = estimate[0] - x, estimate[1] - y
+                bearing = math.atan2(dy, dx) - yaw
+                row[ix["has_estimate"]] = 1.0
+                # (abs of a complex is the C library's hypot, as np.hypot; see
+                # fusion.association._hypot)
+                row[ix["estimate_range"]] = abs(complex(dx, dy)) / diag
+                row[ix["estimate_cos_bearing"]] = math.cos(bearing)
+                row[ix["estimate_sin_bearing"]] = math.sin(bearing)
+            row[ix["team_confidence"]] = V
+            row[ix["flag"]] = flag
+            row[ix["in_omega"]] = omega[j]
+            row[ix["own_score"]] = fused_scores[j] / 2.0
+            row[ix["voting_weight"]] = voting_weights[j]
+            row[ix["weight_hog"]] = feature_weights[j][0] / 4.0
+            row[ix["weight_hs"]] = feature_weights[j][1] / 4.0
+            row[ix["tracking_confidence"]] = m.tracking_confidence
             box = self.decided_box(j)
             if box is not None:
-                self._box_fields(v[j], "box", box)
+                self._box_fields(row, "box", box)
             # The robot's own best candidate, whether or not the team has decided: what it
             # would vote for alone (lets a searching robot approach a promising object).
             if len(m.boxes):
                 fused = m.scores @ out.feature_weights[j]
                 best = int(np.argmax(fused))
-                v[j, ix["cand_score"]] = fused[best] / 2.0
-                self._box_fields(v[j], "cand", m.boxes[best].tolist())
+                row[ix["cand_score"]] = float(fused[best]) / 2.0
+                self._box_fields(row, "cand", m.boxes[best].tolist())
 
-    def _box_fields(self, v: np.ndarray, prefix: str, box: Any) -> None:
+    def _box_fields(self, v: list[float], prefix: str, box: Any) -> None:
         """``{prefix}_visible`` = 1 and the box's centre and size relative to the image."""
         cfg = self.config
         bx, by, bw, bh = box

@@ -89,3 +89,64 @@ def test_free_range_fields_are_the_free_space_of_the_own_image_and_see_obstacles
         assert blocked_seen > 0
     finally:
         env.close()
+
+
+def test_pose_teammate_and_estimate_fields_follow_their_array_formulas():
+    """The observation rows are filled as plain floats; every pose, teammate, fusion and
+    estimate field equals its array formula on the env's state (robot frame: x forward,
+    y left; teammates in index order), to float32 rounding."""
+    from envs.observations import HIGH, LOW
+
+    env = envs.parallel_env("hard", max_cycles=80)
+    try:
+        env.reset(seed=1)
+        cfg, ix = env.config, INDEX
+        diag = np.hypot(cfg.arena_x_m, cfg.arena_y_m)
+        rng = np.random.default_rng(1)
+        decided = 0
+        for _ in range(60):
+            a = rng.uniform(-1, 1, (3, 2))
+            obs, *_ = env.step({ag: a[j] for j, ag in enumerate(env.possible_agents)})
+            poses, out = env.world.robot_poses, env._fused
+            x, y, yaw = poses[:, 0], poses[:, 1], poses[:, 2]
+            for j, agent in enumerate(env.possible_agents):
+                o = obs[agent]
+                want = {
+                    "self_x": x[j] / (cfg.arena_x_m / 2),
+                    "self_y": y[j] / (cfg.arena_y_m / 2),
+                    "self_cos_yaw": np.cos(yaw[j]),
+                    "self_sin_yaw": np.sin(yaw[j]),
+                    "last_speed": np.clip(a[j, 0], -1, 1),
+                    "last_turn": np.clip(a[j, 1], -1, 1),
+                    "team_confidence": out.V / 3,
+                    "in_omega": float(out.omega[j]),
+                    "own_score": out.fused_scores[j] / 2,
+                    "voting_weight": out.voting_weights[j],
+                    "weight_hog": out.feature_weights[j, 0] / 4,
+                    "weight_hs": out.feature_weights[j, 1] / 4,
+                }
+                mates = [m for m in range(3) if m != j]
+                for k, m in enumerate(mates, start=1):
+                    dx, dy = x[m] - x[j], y[m] - y[j]
+                    want[f"mate{k}_dx"] = (np.cos(yaw[j]) * dx + np.sin(yaw[j]) * dy) / diag
+                    want[f"mate{k}_dy"] = (-np.sin(yaw[j]) * dx + np.cos(yaw[j]) * dy) / diag
+                    want[f"mate{k}_cos_rel_yaw"] = np.cos(yaw[m] - yaw[j])
+                    want[f"mate{k}_sin_rel_yaw"] = np.sin(yaw[m] - yaw[j])
+                    want[f"mate{k}_in_omega"] = float(out.omega[m])
+                if out.decision and out.estimate_xy is not None:
+                    decided += 1
+                    dx, dy = out.estimate_xy[0] - x[j], out.estimate_xy[1] - y[j]
+                    bearing = np.arctan2(dy, dx) - yaw[j]
+                    want["has_estimate"] = 1.0
+                    want["estimate_range"] = np.hypot(dx, dy) / diag
+                    want["estimate_cos_bearing"] = np.cos(bearing)
+                    want["estimate_sin_bearing"] = np.sin(bearing)
+                else:
+                    want["has_estimate"] = 0.0
+                for name, value in want.items():
+                    i = ix[name]
+                    expected = np.clip(np.float32(value), LOW[i], HIGH[i])
+                    assert abs(float(o[i]) - float(expected)) <= 1e-6, (name, o[i], expected)
+        assert decided > 10  # (the rollout has steps with and without a team estimate)
+    finally:
+        env.close()
