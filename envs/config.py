@@ -134,6 +134,11 @@ class EnvConfig:
     # (perception.pipeline.RobotPerception's reanchor_iou and reanchor_margin).
     reanchor_tracker: bool = True
 
+    # Rendering: paint the floor into the frames instead of rendering it where that is
+    # exact (envs.floor; about 45 % of TinyRenderer's time per frame in the hard scene).
+    # The painted frames differ from rendered ones in about 0.2 pixels per frame.
+    paint_floor: bool = False
+
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, str):
             raise ValueError(f"scenario must be a string, got {self.scenario!r}")
@@ -198,7 +203,7 @@ class EnvConfig:
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)
         _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)
-        for name in ("research_on_loss", "reanchor_tracker"):
+        for name in ("research_on_loss", "reanchor_tracker", "paint_floor"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"{name} must be a bool (True or False), got {getattr(self, name)!r}"

@@ -130,7 +130,7 @@ def render_crops(
                 if not place_view(world, rng, aim):
                     continue
                 light = sample_light(cfg, rng)
-                rgb, seg = world.camera.render(world.client, world.camera_pose(0), light)
+                rgb, seg = world.render_view(world.camera_pose(0), light)
                 gt = mask_boxes(seg, list(kind_of))
                 cand = [proposals(rgb)]
                 for box in gt.values():

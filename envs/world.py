@@ -17,6 +17,7 @@ import pybullet as p
 from envs.bodies import base_height, make_box, make_object, make_robot
 from envs.camera import Camera
 from envs.config import EnvConfig
+from envs.floor import FloorPainter
 from envs.geometry import Obstacles, circle_collides, unicycle_step
 from envs.layout import (
     CAR_BODY_TOP_M,
@@ -24,6 +25,7 @@ from envs.layout import (
     CAR_HALF_LENGTH_M,
     CAR_HALF_WIDTH_M,
     Layout,
+    Light,
     arena_walls,
 )
 from fusion import CameraPose, project_points_many
@@ -69,6 +71,8 @@ class World:
         # A world dropped without close() still releases its connection when collected.
         self._finalizer = weakref.finalize(self, _disconnect, self.client)
         self.camera = Camera(cfg)
+        # Paints the floor into the frames where that is exact (``cfg.paint_floor``).
+        self.floor = FloorPainter(cfg, self.camera)
         self.layout: Layout | None = None
         self.robot_poses = np.zeros((NUM_ROBOTS, 3))
         self.object_poses = np.zeros((0, 3))
@@ -86,7 +90,8 @@ class World:
         p.resetSimulation(physicsClientId=c)
         cfg = self.cfg
         hx, hy = cfg.arena_x_m / 2, cfg.arena_y_m / 2
-        make_box(c, (hx + 0.2, hy + 0.2, 0.01), (0.0, 0.0, -0.01), FLOOR_RGB)
+        floor = make_box(c, (hx + 0.2, hy + 0.2, 0.01), (0.0, 0.0, -0.01), FLOOR_RGB)
+        self.floor.attach(c, floor, FLOOR_RGB)
         for cx, cy, half_x, half_y, yaw in arena_walls(cfg):
             make_box(
                 c,
@@ -186,8 +191,14 @@ class World:
     def render(self, j: int) -> CameraFrame:
         """Render robot ``j``'s camera under its own light."""
         pose = self.camera_pose(j)
-        rgb, seg = self.camera.render(self.client, pose, self.layout.lights[j])
+        rgb, seg = self.render_view(pose, self.layout.lights[j])
         return CameraFrame(rgb, seg, pose)
+
+    def render_view(self, pose: CameraPose, light: Light) -> tuple[np.ndarray, np.ndarray]:
+        """RGB image (H, W, 3) uint8 and segmentation mask (H, W) int32 of a view from any
+        camera pose under any light (``Camera.render``, the floor painted where
+        ``cfg.paint_floor`` asks for it: ``envs.floor``)."""
+        return self.floor.render(self.camera, pose, light)
 
     def target_sample_points(self) -> np.ndarray:
         """World coordinates of the target's sample points (N, 3)."""

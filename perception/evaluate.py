@@ -115,7 +115,7 @@ def proposal_report(scenes: int, views: int, seed: int) -> dict:
                     sample_light(cfg, rng) if cfg.light_mode != "fixed" else world.layout.lights[0]
                 )
                 pose = world.camera_pose(0)
-                rgb, seg = world.camera.render(world.client, pose, light)
+                rgb, seg = world.render_view(pose, light)
                 box = mask_boxes(seg, [world.body_ids[0]]).get(world.body_ids[0])
                 if box is None or box[2] < MIN_TARGET_BOX_PX[0] or box[3] < MIN_TARGET_BOX_PX[1]:
                     continue
@@ -176,7 +176,7 @@ def tracking_report(
         for _ in range(20):  # a start view where the target is well visible
             place_view(world, rng, 0, distance_range_m=(1.0, 2.5))
             pose = world.camera_pose(0)
-            rgb, seg = world.camera.render(world.client, pose, world.layout.lights[0])
+            rgb, seg = world.render_view(pose, world.layout.lights[0])
             box = mask_boxes(seg, [target]).get(target)
             if (
                 box is not None
@@ -196,7 +196,7 @@ def tracking_report(
             world.advance_objects()
             light = _lerp_light(light_a, light_b, f / (frames - 1))
             t0 = time.perf_counter()
-            rgb, seg = world.camera.render(world.client, world.camera_pose(0), light)
+            rgb, seg = world.render_view(world.camera_pose(0), light)
             t1 = time.perf_counter()
             m = perception.measure(rgb)
             t2 = time.perf_counter()

@@ -1,0 +1,176 @@
+"""The arena floor painted into the camera frames instead of rendered (``EnvConfig.paint_floor``).
+
+TinyRenderer shades every pixel it draws, and the floor covers about half of each frame:
+it costs about as much as everything else in the frame together (hard scene, 128x96:
+4.4 ms per frame with the floor, 2.4 ms without it). The floor is a flat plane of one
+colour, lit by the frame's directional light without shadows, and TinyRenderer gives
+all its pixels one colour, which depends on the light alone (not on the camera's pose).
+So with ``paint_floor`` the floor body is hidden from the renderer (its visual made fully
+transparent, which TinyRenderer skips) and painted afterwards: every background pixel
+(segmentation -1) of the rows whose pixel rays go down gets the floor's colour under the
+frame's light and the floor's body id in the mask. The colour comes from TinyRenderer
+itself: a 2 x 2 render of a lone floor under that light in a probe connection, once per
+light.
+
+What the camera would see of the floor is then the same as rendered, as long as no edge
+of the floor is in view. :func:`arena_hides_floor_edges` checks this of the config: the
+walls are taller than the camera, so a ray that goes down meets the floor inside the
+walls or a wall before it; the far plane lies beyond the arena; the near plane lies before
+the nearest floor point in view. :meth:`FloorPainter.paints` checks it of each view: the
+eye is inside the walls by more than the near plane's reach (a wall nearer than that is
+clipped away, and the floor beyond it shows its edge). A view that fails the check is
+rendered with the floor shown, as without ``paint_floor``.
+
+The painted frames differ from rendered ones only where TinyRenderer's depth test lets
+the floor cover the lowest pixel of a distant object (its depth precision near the
+horizon): about 0.2 pixels per frame, which the painted frame shows as the object.
+``tests/envs/test_floor.py`` compares painted and rendered frames.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+
+import numpy as np
+import pybullet as p
+
+from envs.bodies import make_box
+from envs.camera import Camera
+from envs.config import EnvConfig
+from envs.layout import Light
+from fusion import CameraPose
+
+_PROBE_SIZE = 2
+_probe_clients: dict[int, int] = {}  # process id -> probe connection (a fork makes its own)
+
+
+def arena_hides_floor_edges(cfg: EnvConfig) -> bool:
+    """Whether no camera inside the walls can see an edge of the floor (module docstring):
+    walls taller than the camera, the farthest floor point inside the walls nearer than
+    the far plane, the nearest floor point in view farther than the near plane."""
+    if cfg.wall_height_m <= cfg.camera_mount_height_m:
+        return False
+    if math.hypot(cfg.arena_x_m, cfg.arena_y_m, cfg.camera_mount_height_m) >= cfg.far_m:
+        return False
+    # The steepest ray of the view, through the image's bottom edge, falls at
+    # d_z = -tan(fov / 2) cos(pitch) - sin(pitch) per unit of depth.
+    pitch = math.radians(cfg.camera_pitch_deg)
+    d_z = -math.tan(math.radians(cfg.fov_deg) / 2.0) * math.cos(pitch) - math.sin(pitch)
+    return d_z >= 0.0 or cfg.camera_mount_height_m / -d_z > cfg.near_m
+
+
+def _probe_client() -> int:
+    pid = os.getpid()
+    client = _probe_clients.get(pid)
+    if client is None:
+        client = p.connect(p.DIRECT)
+        if client < 0:
+            raise RuntimeError("could not open the PyBullet DIRECT connection of the floor probe")
+        _probe_clients[pid] = client
+    return client
+
+
+@functools.lru_cache(maxsize=1024)
+def floor_colour(rgb: tuple[float, float, float], light: Light) -> tuple[int, int, int]:
+    """The colour TinyRenderer gives a floor of colour ``rgb`` under ``light``: the pixels of
+    a 2 x 2 render, looking straight down at a lone floor box in a probe connection."""
+    client = _probe_client()
+    p.resetSimulation(physicsClientId=client)
+    body = make_box(client, (1.0, 1.0, 0.01), (0.0, 0.0, -0.01), rgb)
+    _, _, rgba, _, seg = p.getCameraImage(
+        _PROBE_SIZE,
+        _PROBE_SIZE,
+        p.computeViewMatrix((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+        p.computeProjectionMatrixFOV(10.0, 1.0, 0.05, 10.0),
+        renderer=p.ER_TINY_RENDERER,
+        shadow=0,
+        lightDirection=light.direction,
+        lightColor=light.colour,
+        lightAmbientCoeff=light.ambient,
+        lightDiffuseCoeff=light.diffuse,
+        lightSpecularCoeff=light.specular,
+        physicsClientId=client,
+    )
+    pixels = np.asarray(rgba, dtype=np.uint8).reshape(-1, 4)[:, :3]
+    if not (np.asarray(seg) == body).all() or not (pixels == pixels[0]).all():
+        raise RuntimeError(
+            "the floor probe did not render one floor colour: "
+            f"pixels {pixels.tolist()}, mask {np.asarray(seg).ravel().tolist()}"
+        )
+    return tuple(pixels[0].tolist())
+
+
+class FloorPainter:
+    """Renders one world's frames with the floor painted (module docstring) or, where that
+    would not be exact or ``paint_floor`` is off, rendered.
+
+    Args:
+        cfg: the world's config.
+        camera: the world's camera (intrinsics).
+    """
+
+    def __init__(self, cfg: EnvConfig, camera: Camera) -> None:
+        self.enabled = bool(cfg.paint_floor) and arena_hides_floor_edges(cfg)
+        model = camera.model
+        f = model.focal_px
+        # Rows whose pixel centres' rays go down: d_z = y_c cos(pitch) - sin(pitch) with
+        # y_c = (height / 2 - v - 0.5) / f falls with the row v (no roll), so they are the
+        # rows from the first one on. (Near the horizon the rays meet a wall first.)
+        pitch = math.radians(cfg.camera_pitch_deg)
+        rows = [
+            v
+            for v in range(camera.height)
+            if (camera.height / 2.0 - v - 0.5) / f * math.cos(pitch) - math.sin(pitch) < 0.0
+        ]
+        self._first_row = rows[0] if rows else camera.height
+        # A point in view at distance r has depth >= r / sqrt(1 + x_max^2 + y_max^2): walls
+        # farther than this from the eye are never cut by the near plane.
+        corner = math.hypot(1.0, camera.width / (2.0 * f), camera.height / (2.0 * f))
+        reach = cfg.near_m * corner
+        self._inner_x = cfg.arena_x_m / 2.0 - reach
+        self._inner_y = cfg.arena_y_m / 2.0 - reach
+        self._client: int | None = None
+        self._body = -1
+        self._rgb = (0.0, 0.0, 0.0)
+
+    def attach(self, client: int, body: int, rgb: tuple[float, float, float]) -> None:
+        """Take the floor body ``body`` of colour ``rgb`` in ``client`` (just built, shown);
+        hide it from the renderer when painting is enabled."""
+        self._client, self._body, self._rgb = client, body, tuple(rgb)
+        if self.enabled:
+            self._show(False)
+
+    def paints(self, pose: CameraPose) -> bool:
+        """Whether the view from ``pose`` gets the floor painted."""
+        x, y, _ = pose.eye_xyz
+        return self.enabled and abs(x) < self._inner_x and abs(y) < self._inner_y
+
+    def render(
+        self, camera: Camera, pose: CameraPose, light: Light
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``Camera.render`` of the attached world's view, the floor painted or rendered."""
+        client = self._client
+        if client is None:
+            raise RuntimeError("FloorPainter.render called before attach (World.build)")
+        if self.paints(pose):
+            rgb, seg = camera.render(client, pose, light)
+            rows = self._first_row
+            background = seg[rows:] == -1
+            rgb[rows:][background] = floor_colour(self._rgb, light)
+            seg[rows:][background] = self._body
+            return rgb, seg
+        if not self.enabled:
+            return camera.render(client, pose, light)
+        self._show(True)
+        try:
+            return camera.render(client, pose, light)
+        finally:
+            self._show(False)
+
+    def _show(self, shown: bool) -> None:
+        r, g, b = self._rgb
+        p.changeVisualShape(
+            self._body, -1, rgbaColor=[r, g, b, 1.0 if shown else 0.0], physicsClientId=self._client
+        )
