@@ -491,6 +491,11 @@ def build_parser() -> argparse.ArgumentParser:
         "heuristic (VALUE is read as JSON: a number, true/false, null or a quoted string; "
         "anything else is taken as a string); repeatable",
     )
+    parser.add_argument(
+        "--paint-floor",
+        action="store_true",
+        help="the env with EnvConfig.paint_floor (the floor painted into the frames)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -517,6 +522,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         parser.error(f"--model-dir {args.model_dir!r} is not a directory")
     overrides = {} if args.model_dir is None else {"model_dir": args.model_dir}
+    if args.paint_floor:
+        overrides["paint_floor"] = True
     try:
         policy_kwargs = parse_policy_options(args.policy_option)
     except ValueError as exc:

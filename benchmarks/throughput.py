@@ -17,6 +17,11 @@ what count on a noisy shared machine):
   timed inside the env's steps (its ``world`` and ``render`` stages) by the step time: the
   same quotient from one loop, so the machine's drift between the floor's loop and the
   env's loop (other jobs on a shared machine) does not enter it;
+- ``painted_floor_steps_per_s``, ``painted_env_steps_per_s``, ``painted_ratio`` and
+  ``painted_render_ms_per_frame``: the same with the floor painted into the frames
+  instead of rendered (``EnvConfig.paint_floor``, ``envs.floor``), timed in the same
+  rounds, and ``painted_env_speedup``, the median of each round's painted env rate over
+  its rendered one: the floor itself gets cheaper, so the ratio falls as the env speeds up;
 - ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with
   ``--vec-copies`` env copies (default 4) on 2 worker processes, ``vec_speedup_2proc``
   against the same copies in one process (medians of 3 alternating runs each); also
@@ -383,7 +388,10 @@ def main(argv: list[str] | None = None) -> dict:
     # each rate is its best round (the least disturbed one; interference only slows a
     # round down) and ``ratio`` is their quotient; ``ratio_median`` is the median of the
     # per-round ratios, ``ratio_min``/``ratio_max`` their spread. Stages: medians.
+    # Each round also times the floor and the env with the floor painted (``paint_floor``),
+    # so the two are compared within rounds.
     floors, fulls, renders, stage_rows = [], [], [], []
+    p_floors, p_fulls, p_renders = [], [], []
     for _ in range(args.rounds):
         floor, render_ms = floor_steps_per_s(args.steps, args.seed)
         full, stages, _ = env_steps_per_s(args.steps, args.seed)
@@ -391,6 +399,10 @@ def main(argv: list[str] | None = None) -> dict:
         fulls.append(full)
         renders.append(render_ms)
         stage_rows.append(stages)
+        floor, render_ms = floor_steps_per_s(args.steps, args.seed, paint_floor=True)
+        p_floors.append(floor)
+        p_fulls.append(env_steps_per_s(args.steps, args.seed, paint_floor=True)[0])
+        p_renders.append(render_ms)
     ratios = [f / b for f, b in zip(fulls, floors, strict=True)]
     stages = {k: float(np.median([row[k] for row in stage_rows])) for k in stage_rows[0]}
     paired = [_paired_ratio(row, full) for row, full in zip(stage_rows, fulls, strict=True)]
@@ -407,6 +419,14 @@ def main(argv: list[str] | None = None) -> dict:
         "ratio_paired": float(np.median(paired)),
         "render_ms_per_frame": float(np.median(renders)),
         "stage_ms_per_step": stages,
+        "painted_floor_steps_per_s": max(p_floors),
+        "painted_env_steps_per_s": max(p_fulls),
+        "painted_ratio": max(p_fulls) / max(p_floors),
+        "painted_render_ms_per_frame": float(np.median(p_renders)),
+        # each round's painted env over the same round's rendered one
+        "painted_env_speedup": float(
+            np.median([p / f for p, f in zip(p_fulls, fulls, strict=True)])
+        ),
     }
     # The same with the heuristic driving (trackers run most of the time, as under a
     # trained policy); its floor replays the commands the env applied, so the cameras see

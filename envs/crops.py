@@ -101,14 +101,16 @@ def render_crops(
     scenario: str = "hard",
     proposals: ProposalExtractor | None = None,
     jitter_copies: int = 1,
+    paint_floor: bool = False,
 ) -> CropSet:
-    """Render views of the given scenes and return their labelled crops.
+    """Render views of the given scenes and return their labelled crops (``paint_floor``:
+    ``EnvConfig.paint_floor`` of the scenario's config).
 
     Every random choice comes from ``seed`` and the scene seeds, so the set is reproducible.
     """
     proposals = proposals or ProposalExtractor()
     rng = np.random.default_rng(seed)
-    cfg: EnvConfig = make_config(scenario)
+    cfg: EnvConfig = make_config(scenario, paint_floor=paint_floor)
     world = World(cfg)
     hogs, hss, labels, kinds, scenes, heights = [], [], [], [], [], []
     try:

@@ -64,10 +64,14 @@ def _lerp_light(a, b, t: float):
     )
 
 
-def classifier_report(models, scenes: int, views: int, seed: int) -> dict:
+def classifier_report(
+    models, scenes: int, views: int, seed: int, paint_floor: bool = False
+) -> dict:
     from envs.crops import KINDS, render_crops
 
-    crops = render_crops([EVAL_SCENE_BASE + i for i in range(scenes)], views, seed=seed)
+    crops = render_crops(
+        [EVAL_SCENE_BASE + i for i in range(scenes)], views, seed=seed, paint_floor=paint_floor
+    )
     hog, hs = models
     d_hog, d_hs = hog.score(crops.hog), hs.score(crops.hs)
     truth = crops.label == 1
@@ -92,7 +96,7 @@ def classifier_report(models, scenes: int, views: int, seed: int) -> dict:
     return report
 
 
-def proposal_report(scenes: int, views: int, seed: int) -> dict:
+def proposal_report(scenes: int, views: int, seed: int, paint_floor: bool = False) -> dict:
     from envs.crops import MIN_TARGET_BOX_PX, box_iou, mask_boxes, place_view
     from envs.layout import random_layout, sample_light
     from envs.scenarios import make_config
@@ -103,7 +107,7 @@ def proposal_report(scenes: int, views: int, seed: int) -> dict:
     proposals = ProposalExtractor()
     per_preset = {}
     for preset in ("clear", "lookalikes", "occlusion", "illumination", "hard"):
-        cfg = make_config(preset)
+        cfg = make_config(preset, paint_floor=paint_floor)
         world = World(cfg)
         hits = total = 0
         for i in range(scenes):
@@ -151,7 +155,12 @@ def _follow_command(world, standoff_m: float = 1.4) -> np.ndarray:
 
 
 def tracking_report(
-    models, sequences: int, frames: int, seed: int, reanchor_iou: float | None = None
+    models,
+    sequences: int,
+    frames: int,
+    seed: int,
+    reanchor_iou: float | None = None,
+    paint_floor: bool = False,
 ) -> dict:
     """OTB scores of the tracked box of ``RobotPerception`` on rendered sequences (motion,
     occlusion, light change), and the per-frame perception and render times. With
@@ -163,7 +172,7 @@ def tracking_report(
     from perception.pipeline import RobotPerception, box_iou
 
     rng = np.random.default_rng(seed)
-    cfg = make_config("hard")
+    cfg = make_config("hard", paint_floor=paint_floor)
     world = World(cfg)
     perception = RobotPerception(models, reanchor_iou=reanchor_iou)
     ious, errors, perc_ms, render_ms = [], [], [], []
@@ -242,6 +251,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--models", type=Path, default=None, help="model directory")
+    parser.add_argument(
+        "--paint-floor",
+        action="store_true",
+        help="render the scenes with EnvConfig.paint_floor (the floor painted, not rendered)",
+    )
     args = parser.parse_args(argv)
     for name in ("scenes", "views", "sequences"):
         if getattr(args, name) < 1:
@@ -267,14 +281,20 @@ def main(argv: list[str] | None = None) -> dict:
     set_opencv_threads(1)
     models = load_models(args.models)
     t0 = time.perf_counter()
-    report = classifier_report(models, args.scenes, args.views, args.seed)
-    report.update(proposal_report(max(1, args.scenes // 4), args.views, args.seed + 1))
+    paint = args.paint_floor
+    report = classifier_report(models, args.scenes, args.views, args.seed, paint)
+    report.update(proposal_report(max(1, args.scenes // 4), args.views, args.seed + 1, paint))
     # The KCF tracker alone (its OTB scores), then the pipeline as the env runs it, with
     # re-anchoring on proposals (its OTB scores as tracked_*, and the timings).
-    kcf = tracking_report(models, args.sequences, args.frames, args.seed + 2)
+    kcf = tracking_report(models, args.sequences, args.frames, args.seed + 2, paint_floor=paint)
     report.update({k: kcf[k] for k in ("kcf_success_auc", "kcf_precision_20px", "kcf_frames")})
     env_like = tracking_report(
-        models, args.sequences, args.frames, args.seed + 2, reanchor_iou=REANCHOR_IOU
+        models,
+        args.sequences,
+        args.frames,
+        args.seed + 2,
+        reanchor_iou=REANCHOR_IOU,
+        paint_floor=paint,
     )
     report.update(
         {
@@ -294,6 +314,7 @@ def main(argv: list[str] | None = None) -> dict:
     )
     report["eval_seconds"] = time.perf_counter() - t0
     report["eval_scene_base"] = EVAL_SCENE_BASE
+    report["paint_floor"] = paint
     args.json.write_text(json.dumps(report, indent=2))
     for key in (
         "hog_accuracy",
