@@ -290,11 +290,15 @@ def _make_callback(
 
 
 # ------------------------------------------------------------------ env building
-def env_overrides(reward_mode: str, max_cycles: int | None) -> dict[str, Any]:
+def env_overrides(
+    reward_mode: str, max_cycles: int | None, paint_floor: bool = False
+) -> dict[str, Any]:
     """The ``envs.EnvConfig`` overrides that training (and the saved policy) use."""
     out: dict[str, Any] = {"reward_mode": reward_mode}
     if max_cycles is not None:
         out["max_cycles"] = max_cycles
+    if paint_floor:
+        out["paint_floor"] = True
     return out
 
 
@@ -365,6 +369,7 @@ def check_arguments(
     tensorboard: bool,
     resume: str | Path | None,
     max_cycles: int | None,
+    paint_floor: bool = False,
 ) -> dict[str, Any]:
     """Validate the arguments of :func:`train`; return the env overrides they give.
 
@@ -401,7 +406,9 @@ def check_arguments(
             "--tensorboard needs the tensorboard package, which is not installed "
             "(pip install tensorboard), or leave the flag out"
         )
-    overrides = env_overrides(reward_mode, max_cycles)
+    if not isinstance(paint_floor, bool):
+        raise ValueError(f"paint_floor must be a bool (True or False), got {paint_floor!r}")
+    overrides = env_overrides(reward_mode, max_cycles, paint_floor)
     try:
         envs.make_config(scenario, **overrides)
     except ValueError as exc:
@@ -575,6 +582,7 @@ def train(
     resume: str | Path | None = None,
     max_cycles: int | None = None,
     *,
+    paint_floor: bool = False,
     progress_bar: bool = True,
     subprocess: bool | None = None,
     verbose: bool = False,
@@ -629,6 +637,7 @@ def train(
         "tensorboard": tensorboard,
         "resume": None if resume is None else str(resume),
         "max_cycles": max_cycles,
+        "paint_floor": paint_floor,
         "init": init,
         "bc_episodes": bc_episodes,
         "learning_rate": learning_rate,
@@ -867,6 +876,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="episode length in env steps (default: the scenario's)",
+    )
+    parser.add_argument(
+        "--paint-floor",
+        action="store_true",
+        help="paint the floor into the camera frames instead of rendering it "
+        "(EnvConfig.paint_floor: about 1.4x the env's steps/s; recorded in policy_meta.json)",
     )
     parser.add_argument(
         "--init",

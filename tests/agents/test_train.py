@@ -232,6 +232,30 @@ def test_cli_usage_errors_exit_2_naming_the_flag(argv, message, tmp_path, capsys
     assert message in capsys.readouterr().err
 
 
+def test_paint_floor_is_an_env_override_of_training(tmp_path):
+    args = dict(
+        timesteps=10,
+        scenario="clear",
+        seed=0,
+        out=tmp_path / "run",
+        mode="shared",
+        n_envs=1,
+        reward_mode="confidence",
+        eval_every=0,
+        eval_episodes=0,
+        checkpoint_every=0,
+        tensorboard=False,
+        resume=None,
+        max_cycles=8,
+    )
+    assert train.check_arguments(**args) == {"reward_mode": "confidence", "max_cycles": 8}
+    painted = train.check_arguments(**args, paint_floor=True)
+    assert painted == {"reward_mode": "confidence", "max_cycles": 8, "paint_floor": True}
+    assert envs.make_config("clear", **painted).paint_floor is True
+    with pytest.raises(ValueError, match="paint_floor must be a bool"):
+        train.check_arguments(**args, paint_floor="yes")
+
+
 def test_cli_rejects_a_resume_file_that_is_not_a_model(tmp_path, capsys):
     bad = tmp_path / "bad.zip"
     bad.write_bytes(b"not a zip")
