@@ -33,6 +33,7 @@ import functools
 import math
 import os
 
+import cv2
 import numpy as np
 import pybullet as p
 
@@ -131,14 +132,19 @@ class FloorPainter:
         reach = cfg.near_m * corner
         self._inner_x = cfg.arena_x_m / 2.0 - reach
         self._inner_y = cfg.arena_y_m / 2.0 - reach
+        self._shape = (camera.height - self._first_row, camera.width)
         self._client: int | None = None
         self._body = -1
         self._rgb = (0.0, 0.0, 0.0)
+        self._ids = np.zeros(self._shape, dtype=np.int32)  # the floor's id, painted rows
+        self._fills: dict[Light, np.ndarray] = {}  # the floor's colour, painted rows
 
     def attach(self, client: int, body: int, rgb: tuple[float, float, float]) -> None:
         """Take the floor body ``body`` of colour ``rgb`` in ``client`` (just built, shown);
         hide it from the renderer when painting is enabled."""
         self._client, self._body, self._rgb = client, body, tuple(rgb)
+        self._ids = np.full(self._shape, body, dtype=np.int32)
+        self._fills.clear()
         if self.enabled:
             self._show(False)
 
@@ -157,9 +163,11 @@ class FloorPainter:
         if self.paints(pose):
             rgb, seg = camera.render(client, pose, light)
             rows = self._first_row
-            background = seg[rows:] == -1
-            rgb[rows:][background] = floor_colour(self._rgb, light)
-            seg[rows:][background] = self._body
+            if rows < camera.height:
+                # (cv2.copyTo into the rows' views: a tenth of numpy's masked assignment)
+                background = (seg[rows:] == -1).view(np.uint8)
+                cv2.copyTo(self._fill(light), background, rgb[rows:])
+                cv2.copyTo(self._ids, background, seg[rows:])
             return rgb, seg
         if not self.enabled:
             return camera.render(client, pose, light)
@@ -168,6 +176,17 @@ class FloorPainter:
             return camera.render(client, pose, light)
         finally:
             self._show(False)
+
+    def _fill(self, light: Light) -> np.ndarray:
+        """The painted rows all in the floor's colour under ``light`` (kept per light)."""
+        fill = self._fills.get(light)
+        if fill is None:
+            if len(self._fills) >= 16:  # lights that change every frame (the evaluator's)
+                self._fills.clear()
+            channels = floor_colour(self._rgb, light)
+            fill = cv2.merge([np.full(self._shape, c, dtype=np.uint8) for c in channels])
+            self._fills[light] = fill
+        return fill
 
     def _show(self, shown: bool) -> None:
         r, g, b = self._rgb
