@@ -132,6 +132,8 @@ class FloorPainter:
         reach = cfg.near_m * corner
         self._inner_x = cfg.arena_x_m / 2.0 - reach
         self._inner_y = cfg.arena_y_m / 2.0 - reach
+        # the mounting the checks above assume (a pose from elsewhere is rendered)
+        self._height, self._pitch = cfg.camera_mount_height_m, cfg.camera_pitch_deg
         self._shape = (camera.height - self._first_row, camera.width)
         self._client: int | None = None
         self._body = -1
@@ -149,9 +151,17 @@ class FloorPainter:
             self._show(False)
 
     def paints(self, pose: CameraPose) -> bool:
-        """Whether the view from ``pose`` gets the floor painted."""
-        x, y, _ = pose.eye_xyz
-        return self.enabled and abs(x) < self._inner_x and abs(y) < self._inner_y
+        """Whether the view from ``pose`` gets the floor painted: painting is enabled, and
+        the pose is a robot camera's (the config's height and pitch) with its eye inside
+        the walls by more than the near plane's reach."""
+        x, y, z = pose.eye_xyz
+        return (
+            self.enabled
+            and z == self._height
+            and pose.pitch_deg == self._pitch
+            and abs(x) < self._inner_x
+            and abs(y) < self._inner_y
+        )
 
     def render(
         self, camera: Camera, pose: CameraPose, light: Light

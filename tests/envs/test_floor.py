@@ -8,6 +8,7 @@ import pytest
 import envs
 from envs.floor import arena_hides_floor_edges, floor_colour
 from envs.world import FLOOR_RGB
+from fusion import CameraPose
 
 FLOOR_ID = 0  # the floor is the first body of every world
 
@@ -75,6 +76,22 @@ def test_a_view_from_inside_a_wall_is_rendered_with_its_floor():
     # the floor is hidden again after the rendered view
     b = painted.render(1)
     assert painted.floor.paints(b.pose) and (b.seg == FLOOR_ID).any()
+    env_r.close()
+    env_p.close()
+
+
+def test_a_pose_other_than_a_robot_cameras_is_rendered_with_its_floor():
+    (env_r, rendered), (env_p, painted) = _pair("clear", 5)
+    robot = painted.camera_pose(0)
+    light = painted.layout.lights[0]
+    x, y, z = robot.eye_xyz
+    # above the walls (the floor's edge and the sky beyond it in view), and tilted further
+    for pose in (CameraPose((x, y, 1.5), robot.yaw_rad, 30.0), CameraPose((x, y, z), 0.0, 20.0)):
+        assert not painted.floor.paints(pose)
+        expected, got = rendered.render_view(pose, light), painted.render_view(pose, light)
+        for a, b in zip(expected, got, strict=True):
+            np.testing.assert_array_equal(a, b)
+    assert painted.floor.paints(robot)
     env_r.close()
     env_p.close()
 
