@@ -22,6 +22,8 @@ what count on a noisy shared machine):
   instead of rendered (``EnvConfig.paint_floor``, ``envs.floor``), timed in the same
   rounds, and ``painted_env_speedup``, the median of each round's painted env rate over
   its rendered one: the floor itself gets cheaper, so the ratio falls as the env speeds up;
+  also ``painted_vec_agent_steps_per_s`` and ``painted_ppo_agent_steps_per_s`` (the
+  2-process VecEnv and PPO on it, painted, in the same 3 rounds as theirs);
 - ``vec_agent_steps_per_s``: the shared-parameter VecEnv (one stream per robot) with
   ``--vec-copies`` env copies (default 4) on 2 worker processes, ``vec_speedup_2proc``
   against the same copies in one process (medians of 3 alternating runs each); also
@@ -202,12 +204,20 @@ def replay_overheads(steps: int, seed: int, rounds: int) -> dict[str, float]:
     }
 
 
-def vec_agent_steps_per_s(n_envs: int, steps: int, seed: int, n_workers: int = 0) -> float:
-    """Robot steps/s of ``n_envs`` copies on ``n_workers`` processes (0: in this process)."""
+def vec_agent_steps_per_s(
+    n_envs: int, steps: int, seed: int, n_workers: int = 0, **overrides
+) -> float:
+    """Robot steps/s of ``n_envs`` copies on ``n_workers`` processes (0: in this process);
+    ``overrides``: ``EnvConfig`` fields."""
     from agents.sb3_vec import MultiRobotVecEnv
 
     vec = MultiRobotVecEnv(
-        "hard", n_envs=n_envs, seed=seed, subprocess=n_workers > 0, n_workers=max(1, n_workers)
+        "hard",
+        n_envs=n_envs,
+        seed=seed,
+        subprocess=n_workers > 0,
+        n_workers=max(1, n_workers),
+        **overrides,
     )
     rng = np.random.default_rng(0)
     vec.reset()
@@ -281,14 +291,16 @@ def concurrent_agent_steps_per_s(
     return sum(rates)
 
 
-def ppo_agent_steps_per_s(n_envs: int, timesteps: int, seed: int, n_workers: int) -> float:
+def ppo_agent_steps_per_s(
+    n_envs: int, timesteps: int, seed: int, n_workers: int, **overrides
+) -> float:
     import torch
     from stable_baselines3 import PPO
 
     from agents.sb3_vec import MultiRobotVecEnv
 
     torch.set_num_threads(1)
-    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, n_workers=n_workers)
+    vec = MultiRobotVecEnv("hard", n_envs=n_envs, seed=seed, n_workers=n_workers, **overrides)
     n_steps = max(16, timesteps // vec.num_envs // 2)
     model = PPO(
         "MlpPolicy",
@@ -455,7 +467,7 @@ def main(argv: list[str] | None = None) -> dict:
         k = args.vec_copies
         vec_steps = max(5, args.steps // k)
         duration = max(2.0, args.steps / 40.0)
-        names = ("one", "two", "one_1", "two_1", "machine_1", "machine_2", "ppo")
+        names = ("one", "two", "one_1", "two_1", "machine_1", "machine_2", "ppo", "p_two", "p_ppo")
         runs: dict[str, list[float]] = {name: [] for name in names}
         for _ in range(3):
             runs["one"].append(vec_agent_steps_per_s(k, vec_steps, args.seed))
@@ -465,6 +477,13 @@ def main(argv: list[str] | None = None) -> dict:
             runs["machine_1"].append(concurrent_agent_steps_per_s(1, k // 2, args.seed, duration))
             runs["machine_2"].append(concurrent_agent_steps_per_s(2, k // 2, args.seed, duration))
             runs["ppo"].append(ppo_agent_steps_per_s(k, args.steps * 3, args.seed, n_workers=2))
+            # the same two with the floor painted
+            runs["p_two"].append(
+                vec_agent_steps_per_s(k, vec_steps, args.seed, n_workers=2, paint_floor=True)
+            )
+            runs["p_ppo"].append(
+                ppo_agent_steps_per_s(k, args.steps * 3, args.seed, 2, paint_floor=True)
+            )
         med = {name: float(np.median(v)) for name, v in runs.items()}
         # each round's quotients: the VecEnv's speedup over the machine's, PPO over the VecEnv
         efficiency = [
@@ -487,6 +506,8 @@ def main(argv: list[str] | None = None) -> dict:
                 "machine_agent_steps_per_s_2proc": med["machine_2"],
                 "machine_speedup_2proc": med["machine_2"] / med["machine_1"],
                 "vec_efficiency_2proc": float(np.median(efficiency)),
+                "painted_vec_agent_steps_per_s": med["p_two"],
+                "painted_ppo_agent_steps_per_s": med["p_ppo"],
             }
         )
     if args.replay:
