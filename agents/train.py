@@ -881,7 +881,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--paint-floor",
         action="store_true",
         help="paint the floor into the camera frames instead of rendering it "
-        "(EnvConfig.paint_floor: about 1.4x the env's steps/s; recorded in policy_meta.json)",
+        "(EnvConfig.paint_floor: about 1.5x the env's steps/s; recorded in policy_meta.json)",
     )
     parser.add_argument(
         "--init",
