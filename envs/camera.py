@@ -49,21 +49,36 @@ class Camera:
 
     def render(self, client: int, pose: CameraPose, light: Light) -> tuple[np.ndarray, np.ndarray]:
         """RGB image (H, W, 3) uint8 and segmentation mask (H, W) int32 (body id, -1 = none)."""
-        _, _, rgba, _, seg = p.getCameraImage(
-            self.width,
-            self.height,
-            self.view_matrix(pose),
-            self.projection_matrix,
-            renderer=p.ER_TINY_RENDERER,
-            shadow=0,
-            lightDirection=light.direction,
-            lightColor=light.colour,
-            lightAmbientCoeff=light.ambient,
-            lightDiffuseCoeff=light.diffuse,
-            lightSpecularCoeff=light.specular,
-            physicsClientId=client,
+        rgba, seg = render_tiny(
+            client, self.width, self.height, self.view_matrix(pose), self.projection_matrix, light
         )
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)
-        seg = np.asarray(seg, dtype=np.int32).reshape(self.height, self.width)
         # (cvtColor drops the alpha channel ~30x faster than a strided numpy copy)
         return cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB), seg
+
+
+def render_tiny(
+    client: int,
+    width: int,
+    height: int,
+    view_matrix: tuple[float, ...],
+    projection_matrix: tuple[float, ...],
+    light: Light,
+) -> tuple[np.ndarray, np.ndarray]:
+    """TinyRenderer's RGBA image (H, W, 4) uint8 and segmentation mask (H, W) int32 of one
+    view under ``light``, no shadows: how the env calls ``getCameraImage``."""
+    _, _, rgba, _, seg = p.getCameraImage(
+        width,
+        height,
+        view_matrix,
+        projection_matrix,
+        renderer=p.ER_TINY_RENDERER,
+        shadow=0,
+        lightDirection=light.direction,
+        lightColor=light.colour,
+        lightAmbientCoeff=light.ambient,
+        lightDiffuseCoeff=light.diffuse,
+        lightSpecularCoeff=light.specular,
+        physicsClientId=client,
+    )
+    rgba = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+    return rgba, np.asarray(seg, dtype=np.int32).reshape(height, width)

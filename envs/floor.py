@@ -38,7 +38,7 @@ import numpy as np
 import pybullet as p
 
 from envs.bodies import make_box
-from envs.camera import Camera
+from envs.camera import Camera, render_tiny
 from envs.config import EnvConfig
 from envs.layout import Light
 from fusion import CameraPose
@@ -80,25 +80,19 @@ def floor_colour(rgb: tuple[float, float, float], light: Light) -> tuple[int, in
     client = _probe_client()
     p.resetSimulation(physicsClientId=client)
     body = make_box(client, (1.0, 1.0, 0.01), (0.0, 0.0, -0.01), rgb)
-    _, _, rgba, _, seg = p.getCameraImage(
+    rgba, seg = render_tiny(
+        client,
         _PROBE_SIZE,
         _PROBE_SIZE,
         p.computeViewMatrix((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
         p.computeProjectionMatrixFOV(10.0, 1.0, 0.05, 10.0),
-        renderer=p.ER_TINY_RENDERER,
-        shadow=0,
-        lightDirection=light.direction,
-        lightColor=light.colour,
-        lightAmbientCoeff=light.ambient,
-        lightDiffuseCoeff=light.diffuse,
-        lightSpecularCoeff=light.specular,
-        physicsClientId=client,
+        light,
     )
-    pixels = np.asarray(rgba, dtype=np.uint8).reshape(-1, 4)[:, :3]
-    if not (np.asarray(seg) == body).all() or not (pixels == pixels[0]).all():
+    pixels = rgba.reshape(-1, 4)[:, :3]
+    if not (seg == body).all() or not (pixels == pixels[0]).all():
         raise RuntimeError(
             "the floor probe did not render one floor colour: "
-            f"pixels {pixels.tolist()}, mask {np.asarray(seg).ravel().tolist()}"
+            f"pixels {pixels.tolist()}, mask {seg.ravel().tolist()}"
         )
     return tuple(pixels[0].tolist())
 
