@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/soak.py --steps 20000 [--scenario hard] [--seed 0] [--every 1000]
-        [--json FILE]
+        [--json FILE] [--paint-floor]
 
 Runs ``--steps`` env steps of seeded random actions; an episode ends by truncation at the
 scenario's ``max_cycles`` and the env is reset (the first reset is seeded with ``--seed``,
@@ -54,8 +54,8 @@ def slope_mb_per_1000(steps: list[int], rss: list[float]) -> float | None:
     return float(np.polyfit(np.asarray(steps, float) / 1000.0, np.asarray(rss, float), 1)[0])
 
 
-def soak(steps: int, scenario: str, seed: int, every: int) -> dict:
-    env = envs.parallel_env(scenario)
+def soak(steps: int, scenario: str, seed: int, every: int, paint_floor: bool = False) -> dict:
+    env = envs.parallel_env(scenario, paint_floor=paint_floor)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     episodes = 1
@@ -101,6 +101,7 @@ def soak(steps: int, scenario: str, seed: int, every: int) -> dict:
         "steps": steps,
         "seed": seed,
         "every": every,
+        "paint_floor": paint_floor,
         "max_cycles": env.max_cycles,
         "episodes": episodes,
         "total_s": total,
@@ -124,6 +125,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first reset and actions")
     parser.add_argument("--every", type=int, default=1000, help="steps between reports")
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
+    parser.add_argument(
+        "--paint-floor", action="store_true", help="the env with EnvConfig.paint_floor"
+    )
     args = parser.parse_args(argv)
     if args.every < 1:
         parser.error(f"--every must be >= 1, got {args.every}")
@@ -136,7 +140,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
         parser.error(f"--json {str(args.json)!r}: give a file in an existing directory")
 
-    result = soak(args.steps, args.scenario, args.seed, args.every)
+    result = soak(args.steps, args.scenario, args.seed, args.every, args.paint_floor)
     growth, slope = result["rss_growth_mb"], result["slope_mb_per_1000_steps"]
     print(
         f"{result['steps']} steps, {result['episodes']} episodes in {result['total_s']:.1f} s "
