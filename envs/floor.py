@@ -9,8 +9,8 @@ So with ``paint_floor`` the floor body is hidden from the renderer (its visual m
 transparent, which TinyRenderer skips) and painted afterwards: every background pixel
 (segmentation -1) of the rows whose pixel rays go down gets the floor's colour under the
 frame's light and the floor's body id in the mask. The colour comes from TinyRenderer
-itself: a 2 x 2 render of a lone floor under that light in a probe connection, once per
-light.
+itself, once per light: a 2 x 2 render of the world's own floor, shown for it, looking
+straight down at the floor's margin outside the walls, where nothing else is.
 
 What the camera would see of the floor is then the same as rendered, as long as no edge
 of the floor is in view. :func:`arena_hides_floor_edges` checks this of the config: the
@@ -29,22 +29,20 @@ horizon): about 0.2 pixels per frame, which the painted frame shows as the objec
 
 from __future__ import annotations
 
-import functools
 import math
-import os
 
 import cv2
 import numpy as np
 import pybullet as p
 
-from envs.bodies import make_box
 from envs.camera import Camera, render_tiny
 from envs.config import EnvConfig
 from envs.layout import Light
 from fusion import CameraPose
 
 _PROBE_SIZE = 2
-_probe_clients: dict[int, int] = {}  # process id -> probe connection (a fork makes its own)
+_PROBE_HEIGHT_M = 0.05  # the probe camera above the floor's margin, looking down
+_PROBE_PROJECTION = p.computeProjectionMatrixFOV(10.0, 1.0, 0.01, 1.0)
 
 
 def arena_hides_floor_edges(cfg: EnvConfig) -> bool:
@@ -60,41 +58,6 @@ def arena_hides_floor_edges(cfg: EnvConfig) -> bool:
     pitch = math.radians(cfg.camera_pitch_deg)
     d_z = -math.tan(math.radians(cfg.fov_deg) / 2.0) * math.cos(pitch) - math.sin(pitch)
     return d_z >= 0.0 or cfg.camera_mount_height_m / -d_z > cfg.near_m
-
-
-def _probe_client() -> int:
-    pid = os.getpid()
-    client = _probe_clients.get(pid)
-    if client is None:
-        client = p.connect(p.DIRECT)
-        if client < 0:
-            raise RuntimeError("could not open the PyBullet DIRECT connection of the floor probe")
-        _probe_clients[pid] = client
-    return client
-
-
-@functools.lru_cache(maxsize=1024)
-def floor_colour(rgb: tuple[float, float, float], light: Light) -> tuple[int, int, int]:
-    """The colour TinyRenderer gives a floor of colour ``rgb`` under ``light``: the pixels of
-    a 2 x 2 render, looking straight down at a lone floor box in a probe connection."""
-    client = _probe_client()
-    p.resetSimulation(physicsClientId=client)
-    body = make_box(client, (1.0, 1.0, 0.01), (0.0, 0.0, -0.01), rgb)
-    rgba, seg = render_tiny(
-        client,
-        _PROBE_SIZE,
-        _PROBE_SIZE,
-        p.computeViewMatrix((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
-        p.computeProjectionMatrixFOV(10.0, 1.0, 0.05, 10.0),
-        light,
-    )
-    pixels = rgba.reshape(-1, 4)[:, :3]
-    if not (seg == body).all() or not (pixels == pixels[0]).all():
-        raise RuntimeError(
-            "the floor probe did not render one floor colour: "
-            f"pixels {pixels.tolist()}, mask {seg.ravel().tolist()}"
-        )
-    return tuple(pixels[0].tolist())
 
 
 class FloorPainter:
@@ -135,10 +98,22 @@ class FloorPainter:
         self._ids = np.zeros(self._shape, dtype=np.int32)  # the floor's id, painted rows
         self._fills: dict[Light, np.ndarray] = {}  # the floor's colour, painted rows
 
-    def attach(self, client: int, body: int, rgb: tuple[float, float, float]) -> None:
-        """Take the floor body ``body`` of colour ``rgb`` in ``client`` (just built, shown);
-        hide it from the renderer when painting is enabled."""
+    def attach(
+        self,
+        client: int,
+        body: int,
+        rgb: tuple[float, float, float],
+        margin_xy: tuple[float, float],
+    ) -> None:
+        """Take the floor body ``body`` of colour ``rgb`` in ``client`` (just built, shown),
+        with ``margin_xy`` a point of its top outside the walls, more than 0.01 m from
+        anything else (where the colour probe looks); hide the floor from the renderer when
+        painting is enabled."""
         self._client, self._body, self._rgb = client, body, tuple(rgb)
+        x, y = margin_xy
+        self._probe_view = p.computeViewMatrix(
+            (x, y, _PROBE_HEIGHT_M), (x, y, 0.0), (0.0, 1.0, 0.0), physicsClientId=client
+        )
         self._ids = np.full(self._shape, body, dtype=np.int32)
         self._fills.clear()
         if self.enabled:
@@ -187,10 +162,31 @@ class FloorPainter:
         if fill is None:
             if len(self._fills) >= 16:  # lights that change every frame (the evaluator's)
                 self._fills.clear()
-            channels = floor_colour(self._rgb, light)
+            channels = self.colour(light)
             fill = cv2.merge([np.full(self._shape, c, dtype=np.uint8) for c in channels])
             self._fills[light] = fill
         return fill
+
+    def colour(self, light: Light) -> tuple[int, int, int]:
+        """The colour TinyRenderer gives the floor under ``light``: a 2 x 2 render of it,
+        shown for the render, from ``_PROBE_HEIGHT_M`` above its margin outside the walls
+        (a 10 degree view: a patch of about 1 cm)."""
+        if self.enabled:
+            self._show(True)
+        try:
+            rgba, seg = render_tiny(
+                self._client, _PROBE_SIZE, _PROBE_SIZE, self._probe_view, _PROBE_PROJECTION, light
+            )
+        finally:
+            if self.enabled:
+                self._show(False)
+        pixels = rgba.reshape(-1, 4)[:, :3]
+        if not (seg == self._body).all() or not (pixels == pixels[0]).all():
+            raise RuntimeError(
+                "the floor probe did not render one floor colour: "
+                f"pixels {pixels.tolist()}, mask {seg.ravel().tolist()}"
+            )
+        return tuple(pixels[0].tolist())
 
     def _show(self, shown: bool) -> None:
         r, g, b = self._rgb

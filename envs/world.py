@@ -91,8 +91,11 @@ class World:
         cfg = self.cfg
         hx, hy = cfg.arena_x_m / 2, cfg.arena_y_m / 2
         floor = make_box(c, (hx + 0.2, hy + 0.2, 0.01), (0.0, 0.0, -0.01), FLOOR_RGB)
-        self.floor.attach(c, floor, FLOOR_RGB)
-        for cx, cy, half_x, half_y, yaw in arena_walls(cfg):
+        walls = arena_walls(cfg)
+        # the floor's margin beyond the east wall: halfway from its outer face to the edge
+        outer_x = float(np.max(walls[:, 0] + walls[:, 2]))
+        self.floor.attach(c, floor, FLOOR_RGB, (0.5 * (outer_x + hx + 0.2), 0.0))
+        for cx, cy, half_x, half_y, yaw in walls:
             make_box(
                 c,
                 (half_x, half_y, cfg.wall_height_m / 2),

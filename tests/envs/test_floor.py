@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 import envs
-from envs.floor import arena_hides_floor_edges, floor_colour
-from envs.world import FLOOR_RGB
+from envs.floor import arena_hides_floor_edges
 from fusion import CameraPose
 
 FLOOR_ID = 0  # the floor is the first body of every world
@@ -43,7 +42,7 @@ def test_painted_frames_equal_rendered_ones_but_where_the_floor_covers_a_distant
             on_floor = a.seg == FLOOR_ID
             assert on_floor.sum() > 0.2 * on_floor.size  # the floor is in every view
             # one floor colour, the probe's for this camera's light
-            colour = floor_colour(FLOOR_RGB, painted.layout.lights[j])
+            colour = painted.floor.colour(painted.layout.lights[j])
             assert (a.rgb[on_floor] == colour).all()
             assert (b.rgb[b.seg == FLOOR_ID] == colour).all()
             diff = (a.rgb != b.rgb).any(axis=2) | (a.seg != b.seg)
