@@ -66,11 +66,12 @@ class FloorPainter:
 
     Args:
         cfg: the world's config.
-        camera: the world's camera (intrinsics).
+        camera: the world's camera (it renders the views).
     """
 
     def __init__(self, cfg: EnvConfig, camera: Camera) -> None:
         self.enabled = bool(cfg.paint_floor) and arena_hides_floor_edges(cfg)
+        self._camera = camera
         model = camera.model
         f = model.focal_px
         # Rows whose pixel centres' rays go down: d_z = y_c cos(pitch) - sin(pitch) with
@@ -132,17 +133,15 @@ class FloorPainter:
             and abs(y) < self._inner_y
         )
 
-    def render(
-        self, camera: Camera, pose: CameraPose, light: Light
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def render(self, pose: CameraPose, light: Light) -> tuple[np.ndarray, np.ndarray]:
         """``Camera.render`` of the attached world's view, the floor painted or rendered."""
-        client = self._client
+        camera, client = self._camera, self._client
         if client is None:
             raise RuntimeError("FloorPainter.render called before attach (World.build)")
         if self.paints(pose):
             rgb, seg = camera.render(client, pose, light)
             rows = self._first_row
-            if rows < camera.height:
+            if rows < camera.height:  # (no painted rows: a camera that looks up)
                 # (cv2.copyTo into the rows' views: a tenth of numpy's masked assignment)
                 background = (seg[rows:] == -1).view(np.uint8)
                 cv2.copyTo(self._fill(light), background, rgb[rows:])

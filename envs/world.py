@@ -201,7 +201,7 @@ class World:
         """RGB image (H, W, 3) uint8 and segmentation mask (H, W) int32 of a view from any
         camera pose under any light (``Camera.render``, the floor painted where
         ``cfg.paint_floor`` asks for it: ``envs.floor``)."""
-        return self.floor.render(self.camera, pose, light)
+        return self.floor.render(pose, light)
 
     def target_sample_points(self) -> np.ndarray:
         """World coordinates of the target's sample points (N, 3)."""
