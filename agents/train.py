@@ -297,8 +297,8 @@ def env_overrides(
     out: dict[str, Any] = {"reward_mode": reward_mode}
     if max_cycles is not None:
         out["max_cycles"] = max_cycles
-    if paint_floor:
-        out["paint_floor"] = True
+    if paint_floor is not False:  # (EnvConfig checks the value)
+        out["paint_floor"] = paint_floor
     return out
 
 
@@ -406,8 +406,6 @@ def check_arguments(
             "--tensorboard needs the tensorboard package, which is not installed "
             "(pip install tensorboard), or leave the flag out"
         )
-    if not isinstance(paint_floor, bool):
-        raise ValueError(f"paint_floor must be a bool (True or False), got {paint_floor!r}")
     overrides = env_overrides(reward_mode, max_cycles, paint_floor)
     try:
         envs.make_config(scenario, **overrides)
