@@ -425,17 +425,6 @@ def check_arguments(
             learned.check_archive(path)
         except (ValueError, FileNotFoundError) as exc:
             raise ValueError(f"--resume {str(resume)!r}: {exc}") from None
-        meta_path = path.with_name(learned.META_NAME)
-        if meta_path.is_file():
-            try:
-                meta = learned.read_policy_meta(path)
-            except ValueError as exc:
-                raise ValueError(f"--resume {str(resume)!r}: {exc}") from None
-            if meta["mode"] != mode:
-                raise ValueError(
-                    f"--resume {str(resume)!r} was trained with --mode "
-                    f"{meta['mode']}, but --mode is {mode}"
-                )
     return overrides
 
 
@@ -480,7 +469,7 @@ def check_training_options(
         raise ValueError(f"--prior-option needs --prior heuristic, got --prior {prior}")
     check_prior(prior, residual_scale, mode)  # (the options are checked above)
     if resume is not None:
-        _check_resume_prior(resume, prior, residual_scale, options)
+        _check_resume_meta(resume, mode, prior, residual_scale, options)
     if n_workers is not None and not (
         mode == "shared" and _is_int(n_workers) and 1 <= n_workers <= n_envs
     ):
@@ -489,16 +478,27 @@ def check_training_options(
         )
 
 
-def _check_resume_prior(
-    resume: str | Path, prior: str, residual_scale: float, prior_options: Mapping[str, Any]
+def _check_resume_meta(
+    resume: str | Path,
+    mode: str,
+    prior: str,
+    residual_scale: float,
+    prior_options: Mapping[str, Any],
 ) -> None:
-    """A resumed run must act as the checkpoint was trained: the same prior, residual
-    scale and prior options (read from the ``policy_meta.json`` beside it, when there is
-    one; :func:`check_arguments` has validated that file)."""
+    """A resumed run must act as the checkpoint was trained: the same mode, prior,
+    residual scale and prior options (read from the ``policy_meta.json`` beside it, when
+    there is one; :func:`check_arguments` has checked the checkpoint itself)."""
     path = Path(resume)
     if not path.with_name(learned.META_NAME).is_file():
         return
-    meta = learned.read_policy_meta(path)
+    try:
+        meta = learned.read_policy_meta(path)
+    except ValueError as exc:
+        raise ValueError(f"--resume {str(resume)!r}: {exc}") from None
+    if meta["mode"] != mode:
+        raise ValueError(
+            f"--resume {str(resume)!r} was trained with --mode {meta['mode']}, but --mode is {mode}"
+        )
     if prior != meta["prior"]:
         wrong = [f"--prior {prior}"]
     elif prior == "none":

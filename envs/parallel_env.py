@@ -28,7 +28,7 @@ from fusion import (
     TeamFusion,
     boxes_to_ground_many,
 )
-from fusion.association import _hypot  # (np.hypot of two floats, bit for bit)
+from fusion.association import hypot  # (np.hypot of two floats, bit for bit)
 from perception.freespace import FreeSpace, FreeSpaceConfig
 from perception.models import load_models
 from perception.pipeline import REANCHOR_IOU, FrameMeasurement, RobotPerception, measure_team
@@ -526,7 +526,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
                 dx, dy = estimate[0] - x, estimate[1] - y
                 bearing = math.atan2(dy, dx) - yaw
                 row[ix["has_estimate"]] = 1.0
-                row[ix["estimate_range"]] = _hypot(dx, dy) / diag
+                row[ix["estimate_range"]] = hypot(dx, dy) / diag
                 row[ix["estimate_cos_bearing"]] = math.cos(bearing)
                 row[ix["estimate_sin_bearing"]] = math.sin(bearing)
             row[ix["team_confidence"]] = V

@@ -63,7 +63,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from fusion.association import Association, _hypot, associate
+from fusion.association import Association, associate, hypot
 from fusion.equations import (
     MAX_CONFIDENCE,
     _log_odds_weight,
@@ -100,6 +100,29 @@ def _sum_floats(values: Sequence[float]) -> float:
     return total
 
 
+def _estimate_from(
+    grounds: list[list[list[float]]],
+    members: list[int],
+    robots: list[bool],
+    w: list[float],
+) -> FloatArray:
+    """The team's target estimate: the mean of the ``robots``' ground points in a region
+    (their candidates ``members``), weighted by ``w_j`` (equal weights if all are 0), as
+    ``(w[:, None] * points).sum(axis=0) / w.sum()`` on arrays (their sums over the rows run
+    in order from 0)."""
+    indices = [j for j, r in enumerate(robots) if r]
+    weights = [w[j] for j in indices]
+    if _sum_floats(weights) <= 0.0:
+        weights = [1.0] * len(indices)
+    total = _sum_floats(weights)
+    x = y = 0.0
+    for wj, j in zip(weights, indices, strict=True):
+        px, py = grounds[j][members[j]]
+        x += wj * px
+        y += wj * py
+    return np.array([x / total, y / total])
+
+
 class _Candidates:
     """Every robot's candidates of one step as lists of floats (a step has a handful, and
     numpy's per-call cost would be most of the time): ``rows[j][i]`` is the feature scores
@@ -117,14 +140,15 @@ class _Candidates:
         ]
 
 
-def _region_scores(
-    fused: list[list[float]], members: list[list[int]]
-) -> tuple[list[list[float]], list[list[bool]]]:
+def _region_scores(fused: list[list[float]], members: list[list[int]]) -> list[list[float]]:
     """``d_j(z)`` of every region and robot (eq. 1) from the candidates' ``fused`` scores, 0
-    where robot j has no candidate in z; and where it has one."""
-    scores = [[fused[j][i] if i >= 0 else 0.0 for j, i in enumerate(row)] for row in members]
-    present = [[i >= 0 for i in row] for row in members]
-    return scores, present
+    where robot j has no candidate in z."""
+    return [[fused[j][i] if i >= 0 else 0.0 for j, i in enumerate(row)] for row in members]
+
+
+def _presence(members: list[list[int]]) -> list[list[bool]]:
+    """Per region and robot: the robot has a candidate in the region."""
+    return [[i >= 0 for i in row] for row in members]
 
 
 def _voters(present: list[list[bool]], omega: list[bool]) -> list[list[bool]]:
@@ -489,28 +513,6 @@ class TeamFusion:
                 )
         return items
 
-    def _estimate_from(
-        self,
-        grounds: list[list[list[float]]],
-        members: list[int],
-        robots: list[bool],
-        w: list[float],
-    ) -> FloatArray:
-        # The mean of the robots' ground points in the region (their candidates ``members``),
-        # weighted by w_j (equal weights if all are 0): as ``(w[:, None] * points).sum(axis=0)
-        # / w.sum()`` on arrays (their sums over the rows run in order from 0).
-        indices = [j for j, r in enumerate(robots) if r]
-        weights = [w[j] for j in indices]
-        if _sum_floats(weights) <= 0.0:
-            weights = [1.0] * len(indices)
-        total = _sum_floats(weights)
-        x = y = 0.0
-        for wj, j in zip(weights, indices, strict=True):
-            px, py = grounds[j][members[j]]
-            x += wj * px
-            y += wj * py
-        return np.array([x / total, y / total])
-
     def step(self, measurements: Sequence[RobotMeasurement]) -> FusionOutput:
         """Run one time step of Algorithm 1.
 
@@ -591,7 +593,8 @@ class TeamFusion:
         omega = [a and b for a, b in zip(self._allowed_list, sees, strict=True)]
         self._omega = np.array(omega, dtype=bool)
         w = self._w.tolist()
-        scores, present = _region_scores(batch.fused(self._lam.tolist()), members)
+        scores = _region_scores(batch.fused(self._lam.tolist()), members)
+        present = _presence(members)
         voting = _voters(present, omega)
         votes = _votes(scores, voting, w)
         eligible = [z for z, row in enumerate(voting) if any(row)]
@@ -606,7 +609,7 @@ class TeamFusion:
             return self._output(regions, votes)
         self._flag = 1
         self._omega = np.array(trackers, dtype=bool)
-        self._estimate = self._estimate_from(grounds, members[best], trackers, w)
+        self._estimate = _estimate_from(grounds, members[best], trackers, w)
         # (the arrays' w * voters * d and d * present, bools as 1.0 / 0.0)
         terms = [(wj * float(v)) * d for wj, v, d in zip(w, voting[best], row, strict=True)]
         fused = [d * float(p) for d, p in zip(row, here, strict=True)]
@@ -628,9 +631,10 @@ class TeamFusion:
         if self._estimate is None:  # flag 1 always has an estimate; guard the invariant
             raise RuntimeError("TeamFusion is tracking without an estimate")
         ex, ey = self._estimate.tolist()
-        distance = [_hypot(cx - ex, cy - ey) for cx, cy in regions.centres.tolist()]
+        distance = [hypot(cx - ex, cy - ey) for cx, cy in regions.centres.tolist()]
         inside = [z for z, d in enumerate(distance) if d <= cfg.gate_radius_m]
-        scores, present = _region_scores(candidate_scores, members)
+        scores = _region_scores(candidate_scores, members)
+        present = _presence(members)
         voting = _voters(present, omega)  # (the same after eqs. 11 and 15: members, omega)
         prior_votes = _votes(scores, voting, self._w.tolist())
         if not inside:
@@ -664,7 +668,7 @@ class TeamFusion:
             )
 
         w = self._w.tolist()
-        scores, _ = _region_scores(batch.fused(self._lam.tolist()), members)
+        scores = _region_scores(batch.fused(self._lam.tolist()), members)
         votes = _votes(scores, voting, w)
         vote = votes[region]
         if vote < cfg.sigma:
@@ -702,5 +706,5 @@ class TeamFusion:
                 restart[j] = items[j].tracked_index != chosen[j]
         self._omega = np.array(new_omega, dtype=bool)
         grounds = [m.ground_xy.tolist() for m in items]
-        self._estimate = self._estimate_from(grounds, chosen, new_omega, w)
+        self._estimate = _estimate_from(grounds, chosen, new_omega, w)
         return self._output(regions, votes, region, vote, fused, restart, terms)

@@ -357,7 +357,7 @@ def boxes_to_ground_many(
     return points, eyes
 
 
-def _hypot(x: float, y: float) -> float:
+def hypot(x: float, y: float) -> float:
     """``np.hypot`` of two floats, bit for bit: the C library's ``hypot``, which complex
     ``abs`` calls too, several times faster than a numpy call on scalars (inf beyond the
     largest float, where ``abs`` raises)."""
@@ -438,7 +438,7 @@ def associate(
             prios.append(values)
 
     # (plain floats: a step has a handful of candidates, and numpy's per-call cost would
-    # dominate; the arithmetic, and the distance (``_hypot``), are those of arrays)
+    # dominate; the arithmetic, and the distance (``hypot``), are those of arrays)
     coords = [p.tolist() for p in points]
     order = []
     for j, rows_j in enumerate(coords):
@@ -459,7 +459,7 @@ def associate(
                 continue
             c = counts[m]
             sx, sy = sums[m]
-            distance = _hypot(sx / c - px, sy / c - py)
+            distance = hypot(sx / c - px, sy / c - py)
             if distance <= radius_m and distance < best_distance:
                 best, best_distance = m, distance
         if best == -1:
