@@ -29,7 +29,9 @@ horizon): about 0.2 pixels per frame, which the painted frame shows as the objec
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import cv2
 import numpy as np
@@ -147,13 +149,10 @@ class FloorPainter:
                 cv2.copyTo(self._fill(light), background, rgb[rows:])
                 cv2.copyTo(self._ids, background, seg[rows:])
             return rgb, seg
-        if not self.enabled:
+        if not self.enabled:  # (the default, on every frame: no context manager)
             return camera.render(client, pose, light)
-        self._show(True)
-        try:
+        with self._floor_shown():
             return camera.render(client, pose, light)
-        finally:
-            self._show(False)
 
     def _fill(self, light: Light) -> np.ndarray:
         """The painted rows all in the floor's colour under ``light`` (kept per light)."""
@@ -170,15 +169,10 @@ class FloorPainter:
         """The colour TinyRenderer gives the floor under ``light``: a 2 x 2 render of it,
         shown for the render, from ``_PROBE_HEIGHT_M`` above its margin outside the walls
         (a 10 degree view: a patch of about 1 cm)."""
-        if self.enabled:
-            self._show(True)
-        try:
+        with self._floor_shown():
             rgba, seg = render_tiny(
                 self._client, _PROBE_SIZE, _PROBE_SIZE, self._probe_view, _PROBE_PROJECTION, light
             )
-        finally:
-            if self.enabled:
-                self._show(False)
         pixels = rgba.reshape(-1, 4)[:, :3]
         if not (seg == self._body).all() or not (pixels == pixels[0]).all():
             raise RuntimeError(
@@ -186,6 +180,19 @@ class FloorPainter:
                 f"pixels {pixels.tolist()}, mask {seg.ravel().tolist()}"
             )
         return tuple(pixels[0].tolist())
+
+    @contextlib.contextmanager
+    def _floor_shown(self) -> Iterator[None]:
+        """The floor shown to the renderer inside the block (it is hidden while painting is
+        enabled; otherwise it is always shown and nothing changes)."""
+        if not self.enabled:
+            yield
+            return
+        self._show(True)
+        try:
+            yield
+        finally:
+            self._show(False)
 
     def _show(self, shown: bool) -> None:
         r, g, b = self._rgb
