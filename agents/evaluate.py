@@ -5,7 +5,7 @@ Usage::
     python -m agents.evaluate --policy heuristic --scenario hard --episodes 5 --seed 0 \\
         --json runs/eval.json [--fusion adaptive] [--max-cycles N] [--trace trace.json] \\
         [--plots DIR] [--video episode.mp4] [--model-dir DIR] [--no-paint-floor] \\
-        [--no-progress]
+        [--workers N [--address HOST:PORT]] [--no-progress]
 
 Episode ``k`` (from 0) resets the env with seed ``seed + k`` and the policy with the same
 seed. The metrics (``agents.metrics``) use the infos of every ``env.step`` (the state
@@ -21,6 +21,10 @@ and policy from before painting became the default). A learned policy is evaluat
 env asked for here, as its training ``reward_mode`` and ``max_cycles`` are not applied
 either: ``--policy pretrained``, trained on the rendered floor (its ``policy_meta.json`` has
 no ``paint_floor``), runs on the painted floor unless ``--no-paint-floor`` is given.
+
+``--workers N`` runs the episodes as Ray tasks (``agents.cluster.evaluate``; the ``ray``
+extra): on a local instance of N CPUs, or on the cluster of ``--address``. The rows and
+pooled figures are the serial run's.
 
 ``--trace`` writes the first episode step by step: ``V``, ``flag``, ``omega``,
 ``decision``, ``decision_on_target``, and keyed by robot ``voting_weights``,
@@ -116,7 +120,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evaluate a policy on a scenario (recognition, tracking, motion metrics).",
     )
     parser.add_argument(
-        "--policy", required=True, help=f"one of {', '.join(policy_names())}, or a .zip path"
+        "--policy",
+        required=True,
+        help=f"one of {', '.join(policy_names())}, a .zip path, or an RLlib run's --out "
+        "or checkpoint directory (agents.train --engine rllib)",
     )
     parser.add_argument("--scenario", required=True, choices=envs.SCENARIOS)
     parser.add_argument("--episodes", type=int, default=1, help="number of episodes (>= 1)")
@@ -177,6 +184,19 @@ def build_parser() -> argparse.ArgumentParser:
         "policies from before painting was the default (a learned policy is evaluated in "
         "the env asked for here, whichever floor it was trained with) (default: %(default)s)",
     )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="run the episodes as Ray tasks on a local instance of this many CPUs, or on "
+        "the cluster of --address (the same rows and figures as a serial run; needs the ray "
+        "extra) (default: serial, in this process)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="with --workers: HOST:PORT of a running Ray head, or auto",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -195,6 +215,20 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         parser.error(f"--max-cycles must be >= 1, got {args.max_cycles}")
     if args.seed < 0:
         parser.error(f"--seed must be >= 0, got {args.seed}")
+    if args.workers is not None and args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
+    if args.address is not None and args.workers is None:
+        parser.error(f"--address {args.address} needs --workers (the evaluation runs on Ray)")
+    if args.workers is not None:
+        try:
+            from agents.cluster import require_ray
+            from agents.cluster.connect import check_address
+
+            require_ray()
+            if args.address not in (None, "auto"):
+                check_address(args.address)
+        except (ModuleNotFoundError, ValueError, ConnectionError) as exc:
+            parser.error(str(exc))
     for option, path in (("--json", args.json), ("--trace", args.trace), ("--video", args.video)):
         if path is not None:
             _check_output_file(parser, option, path)
@@ -232,7 +266,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         elif message.startswith(("unknown policy", "policy ")):
             message = f"--policy: {message}"
         parser.error(message)
-    result = run.execute()
+    if args.workers is None:
+        result = run.execute()
+    else:
+        from agents.cluster.evaluate import execute_on_ray
+
+        try:
+            result = execute_on_ray(run, args.workers, args.address, not args.no_progress)
+        except ValueError as exc:  # (a first-episode output asked for beside --workers)
+            parser.error(str(exc))
     if args.json is not None:
         write_json(args.json, result)
     print_summary(result)

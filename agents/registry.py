@@ -3,6 +3,9 @@
     >>> from agents.registry import make_policy
     >>> policy = make_policy("heuristic", standoff_m=0.8)
 
+An RLlib policy (``agents.train --engine rllib``) is a directory: the run's ``--out`` or
+one of its checkpoints (``agents.cluster.policy``; needs the ``ray`` extra).
+
 Names: ``random``, ``static``, ``scripted`` (``agents.baselines``), ``heuristic``,
 ``oracle`` (``agents.heuristic``), see :data:`POLICIES`; new ones are added with
 :func:`register_policy`. Learned policies (a ``.zip`` path, or the name ``pretrained``) go
@@ -82,22 +85,30 @@ def _json_or_text(text: str) -> Any:
 
 
 def make_policy(name: str, **kwargs: Any) -> Policy:
-    """A policy by name: a registered one, ``pretrained`` or a path ending in ``.zip``.
+    """A policy by name: a registered one, ``pretrained``, a path ending in ``.zip``, or an
+    RLlib run or checkpoint directory.
 
     Raises:
         ValueError: For an unknown name (the message lists the allowed names).
         FileNotFoundError: For a learned policy whose file does not exist.
+        ModuleNotFoundError: For an RLlib policy without the ``ray`` extra.
     """
     if not isinstance(name, str):
         raise ValueError(f"policy name must be a string, got {name!r}")
+    from agents.cluster import policy as rllib_policy  # (imports no Ray)
+
+    if rllib_policy.is_rllib_policy(name):
+        if kwargs:
+            raise ValueError(f"learned policies take no options, got {sorted(kwargs)}")
+        return rllib_policy.load_rllib_policy(name)
     if name == "pretrained":
         return load_learned_policy("pretrained", **kwargs)
     if name.endswith(".zip"):
         return load_learned_policy(name, **kwargs)
     if name not in POLICIES:
         raise ValueError(
-            f"unknown policy {name!r}; allowed: {', '.join(policy_names())} "
-            f"or a path to a .zip file"
+            f"unknown policy {name!r}; allowed: {', '.join(policy_names())}, "
+            f"a path to a .zip file or an RLlib run or checkpoint directory"
         )
     return POLICIES[name](**kwargs)
 

@@ -199,14 +199,7 @@ class EvaluationRun:
                     bar=bar,
                 )
                 totals.append(accumulator.totals())
-                rows.append(
-                    {
-                        "episode": k,
-                        "env_seed": episode_seed,
-                        "policy_seed": episode_seed,
-                        **accumulator.metrics(),
-                    }
-                )
+                rows.append(self.episode_row(k, accumulator.metrics()))
                 if recorder is not None:
                     trace = recorder.to_dict(
                         policy=self.policy_name,
@@ -220,24 +213,33 @@ class EvaluationRun:
         finally:
             bar.close()
             env.close()
-        result = {
+        result = self.assemble(totals, rows)
+        if trace is not None and self.trace_path is not None:
+            write_json(self.trace_path, trace)
+        if trace is not None and self.plots_dir is not None:
+            write_plots(trace, self.plots_dir)
+        return result
+
+    def episode_row(self, k: int, metrics: Mapping[str, Any]) -> dict[str, Any]:
+        """The ``per_episode`` row of episode ``k`` (seed ``seed + k``) with its metrics."""
+        return {"episode": k, "env_seed": self.seed + k, "policy_seed": self.seed + k, **metrics}
+
+    def assemble(self, totals: list[EpisodeTotals], rows: list[dict[str, Any]]) -> dict[str, Any]:
+        """The result dict of the episodes' totals and rows (in episode order); sets
+        :attr:`result`. Serial and Ray-parallel runs (``agents.cluster.evaluate``) share it."""
+        self.result = {
             "policy": self.policy_name,
             **({"policy_options": dict(self.policy_kwargs)} if self.policy_kwargs else {}),
             "scenario": self.scenario,
             "fusion": self.fusion,
             "episodes": self.episodes,
             "seed": self.seed,
-            "max_cycles": cfg.max_cycles,
-            "paint_floor": cfg.paint_floor,
+            "max_cycles": self.config.max_cycles,
+            "paint_floor": self.config.paint_floor,
             **summarise(totals),
             "per_episode": rows,
         }
-        if trace is not None and self.trace_path is not None:
-            write_json(self.trace_path, trace)
-        if trace is not None and self.plots_dir is not None:
-            write_plots(trace, self.plots_dir)
-        self.result = result
-        return result
+        return self.result
 
     def _run_episode(
         self, seed: int, *, record: bool, video: Path | None, bar: tqdm

@@ -135,38 +135,40 @@ class EvalLog:
 
 
 class Evaluator:
-    """Evaluates the model being trained at a timestep: a row of the :class:`EvalLog`, the
-    same figures in SB3's logger (``eval/...``), a line on stdout if ``verbose``.
+    """Evaluates the policy being trained at a timestep: a row of the :class:`EvalLog`, a
+    line on stdout if ``verbose``, and whatever ``publish`` does with the figures (the SB3
+    path: its logger's ``eval/...``). It knows no training engine: ``policy`` builds the
+    policy as it is now (SB3's model or RLlib's module behind the :class:`Policy` protocol).
 
     Args:
-        model: The SB3 model being trained.
-        meta: Its ``policy_meta.json`` content (mode, prior, ...).
+        policy: Called at every evaluation for the policy to run.
         scenario, env_overrides: The evaluation env (the training env's settings).
         episodes: Episodes per evaluation (0: none).
         log: Where the rows go; a timestep already logged (a resumed run) is skipped.
         verbose: Print one line per evaluation.
-        start_timesteps: The model's timesteps when training starts (a resume's checkpoint):
+        start_timesteps: The run's timesteps when training starts (a resume's checkpoint):
             the wall clock goes on from the log's row there.
+        publish: Called with the timestep and the figures after each evaluation.
     """
 
     def __init__(
         self,
-        model: Any,
-        meta: Mapping[str, Any],
+        policy: Callable[[], Policy],
         scenario: str,
         env_overrides: Mapping[str, Any],
         episodes: int,
         log: EvalLog,
         verbose: bool = False,
         start_timesteps: int = 0,
+        publish: Callable[[int, Mapping[str, float]], None] | None = None,
     ) -> None:
-        self.model = model
-        self.meta = meta
+        self.policy = policy
         self.scenario = scenario
         self.env_overrides = env_overrides
         self.episodes = episodes
         self.log = log
         self.verbose = verbose
+        self.publish = publish
         self.time_s = 0.0  # spent in evaluations so far
         self.started = time.perf_counter()
         self.wall_offset_s = log.wall_time_before(start_timesteps)
@@ -176,14 +178,10 @@ class Evaluator:
             return
         t0 = time.perf_counter()
         wall_time_s = self.wall_offset_s + (t0 - self.started - self.time_s)
-        # the training statistics as they are now, read only (learned.LearnedPolicy)
-        normalizer = self.model.get_vec_normalize_env()
-        policy = learned.LearnedPolicy(self.model, self.meta["mode"], self.meta, normalizer)
-        figures = evaluate_learned(policy, self.scenario, self.env_overrides, self.episodes)
+        figures = evaluate_learned(self.policy(), self.scenario, self.env_overrides, self.episodes)
         self.log.write(t, {**figures, "wall_time_s": wall_time_s})
-        for key in FIGURE_COLUMNS:
-            self.model.logger.record(f"eval/{key}", figures[key])
-        self.model.logger.dump(step=t)  # at the evaluated timestep, not the next rollout's
+        if self.publish is not None:
+            self.publish(t, figures)
         self.time_s += time.perf_counter() - t0
         if self.verbose:
             print(
@@ -191,6 +189,34 @@ class Evaluator:
                 + ", ".join(f"{k} {figures[k]:.3f}" for k in FIGURE_COLUMNS[:3]),
                 flush=True,
             )
+
+
+def sb3_evaluator(
+    model: Any,
+    meta: Mapping[str, Any],
+    scenario: str,
+    env_overrides: Mapping[str, Any],
+    episodes: int,
+    log: EvalLog,
+    verbose: bool = False,
+    start_timesteps: int = 0,
+) -> Evaluator:
+    """The :class:`Evaluator` of an SB3 model: the model with its training statistics as they
+    are (read only, ``learned.LearnedPolicy``), the figures also in SB3's logger at the
+    evaluated timestep."""
+
+    def policy() -> Policy:
+        normalizer = model.get_vec_normalize_env()
+        return learned.LearnedPolicy(model, meta["mode"], meta, normalizer)
+
+    def publish(t: int, figures: Mapping[str, float]) -> None:
+        for key in FIGURE_COLUMNS:
+            model.logger.record(f"eval/{key}", figures[key])
+        model.logger.dump(step=t)  # at the evaluated timestep, not the next rollout's
+
+    return Evaluator(
+        policy, scenario, env_overrides, episodes, log, verbose, start_timesteps, publish
+    )
 
 
 # --------------------------------------------------------------------- callbacks
@@ -279,4 +305,5 @@ __all__ = [
     "evaluate_policy",
     "make_periodic_callback",
     "save_model",
+    "sb3_evaluator",
 ]

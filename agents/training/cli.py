@@ -33,6 +33,11 @@ from envs.config import REWARD_MODES, parse_settings
 _DEFAULTS = {f.name: f.default for f in fields(TrainConfig) if f.default is not MISSING}
 
 
+ENGINES = ("sb3", "rllib")
+"""``--engine``: Stable-Baselines3 on this machine's worker processes, or Ray RLlib
+(``agents.cluster.train``: local or on a cluster; needs the ``ray`` extra)."""
+
+
 def _default(name: str) -> Any:
     """The :class:`TrainConfig` default of field ``name``, for the parser."""
     return _DEFAULTS[name]
@@ -42,6 +47,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m agents.train",
         description="Train a PPO or SAC policy for the three camera robots (see the module docs).",
+    )
+    parser.add_argument(
+        "--engine",
+        default="sb3",
+        choices=ENGINES,
+        help="sb3: Stable-Baselines3 on this machine (these flags); rllib: Ray RLlib's PPO, "
+        "local or on a cluster (its flags: python -m agents.train --engine rllib --help; "
+        "needs the ray extra) (default: %(default)s)",
     )
     parser.add_argument(
         "--timesteps",
@@ -234,8 +247,25 @@ def config_from_namespace(ns: argparse.Namespace) -> TrainConfig:
     )
 
 
+def split_engine(argv: Sequence[str]) -> tuple[str, list[str]]:
+    """``(engine, the other arguments)`` of a command line (``--engine`` may come anywhere;
+    a bad value is left in for the parser to refuse)."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--engine", default="sb3")
+    known, rest = pre.parse_known_args(list(argv))
+    if known.engine not in ENGINES:
+        return "sb3", list(argv)
+    return known.engine, rest
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    engine, rest = split_engine(argv)
+    if engine == "rllib":
+        from agents.cluster.cli import main as rllib_main
+
+        return rllib_main(rest)
+    argv = rest
     parser = build_parser()
     ns = parser.parse_args(argv)
     try:

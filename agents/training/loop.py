@@ -25,7 +25,7 @@ import envs
 from agents import learned
 from agents.central import CentralTrackingEnv
 from agents.residual import DEFAULT_RESIDUAL_SCALE, check_prior
-from agents.training.callbacks import EvalLog, Evaluator, make_periodic_callback, save_model
+from agents.training.callbacks import EvalLog, make_periodic_callback, save_model, sb3_evaluator
 from agents.training.config import (
     EVAL_SEED_BASE,
     N_MINIBATCHES,
@@ -344,7 +344,7 @@ def train(
         learned.write_policy_meta(checkpoint_dir, meta)
 
         log = EvalLog(out / "eval_log.csv", append=c.resume is not None)
-        evaluator = Evaluator(
+        evaluator = sb3_evaluator(
             model, meta, c.scenario, overrides, c.eval_episodes, log, verbose, start_timesteps
         )
         setup_time = time.perf_counter() - start
