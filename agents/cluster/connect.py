@@ -2,7 +2,8 @@
 
 A local instance (no address) binds to the loopback interface only: it serves this machine
 and needs no network (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` in the environment makes every
-Ray process it starts use 127.0.0.1). Joining a cluster (``address``: ``HOST:PORT`` of a
+Ray process it starts use 127.0.0.1; ``RAY_USAGE_STATS_ENABLED=0`` keeps Ray's usage
+statistics at home). Joining a cluster (``address``: ``HOST:PORT`` of a
 head started with ``ray start --head``, or ``auto`` for the one ``ray start`` left on this
 machine) first checks that something answers at ``HOST:PORT``, so an unreachable address is
 an error naming it within seconds instead of a long hang inside Ray.
@@ -16,8 +17,9 @@ from typing import Any
 
 from agents.cluster import require_ray
 
-LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
-"""Set in the environment before a local instance starts: every Ray process on 127.0.0.1."""
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+"""Set in the environment before a local instance starts: every Ray process on 127.0.0.1,
+and no usage statistics sent anywhere."""
 CONNECT_TIMEOUT_S = 5.0
 
 

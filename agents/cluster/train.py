@@ -39,7 +39,7 @@ import platform
 import shutil
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
@@ -241,13 +241,15 @@ def sampled_agent_steps(result: Mapping[str, Any]) -> int:
     return int(total)
 
 
-def wait_for_runners(algo: Any, expected: int, timeout_s: float = RESTART_TIMEOUT_S) -> int:
+def wait_for_runners(algo: Any, expected: int, timeout_s: float | None = None) -> int:
     """Wait until ``expected`` remote env runners are healthy (RLlib restarts dead ones);
     return how many were restored.
 
     Raises:
-        RuntimeError: When they are not back within ``timeout_s``.
+        RuntimeError: When they are not back within ``timeout_s`` (default:
+            :data:`RESTART_TIMEOUT_S`).
     """
+    timeout_s = RESTART_TIMEOUT_S if timeout_s is None else timeout_s
     group = algo.env_runner_group
     restored: list[int] = []
     deadline = time.monotonic() + timeout_s
@@ -311,9 +313,16 @@ class RllibTrainResult:
 
 
 def train(
-    config: RllibTrainConfig, *, verbose: bool = False, command: str | None = None
+    config: RllibTrainConfig,
+    *,
+    verbose: bool = False,
+    command: str | None = None,
+    on_iteration: Callable[[Any, int], None] | None = None,
 ) -> RllibTrainResult:
     """Train as the module docstring says; return the figures of the run.
+
+    ``on_iteration(algo, timesteps)`` is called after every ``algo.train()`` (before the
+    health check, checkpoints and evaluations of that iteration).
 
     Raises:
         TypeError: ``config`` is not an :class:`RllibTrainConfig`.
@@ -375,6 +384,8 @@ def train(
             train_time += time.perf_counter() - t0
             iterations += 1
             t += sampled_agent_steps(result)
+            if on_iteration is not None:
+                on_iteration(algo, t)
             if (
                 c.num_env_runners
                 and algo.env_runner_group.num_healthy_remote_workers() < c.num_env_runners
