@@ -18,6 +18,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
+COMMAND_PAGES = (README, ROOT / "docs" / "TRAINING.md", ROOT / "docs" / "SCALE_OUT.md")
+"""The pages whose python commands are checked against the programs' --help."""
 BLOCK_TIMEOUT_S = 120
 HELP_TIMEOUT_S = 120
 SIZE_LIMITS_BYTES = {"README.md": 12_000, "benchmarks/README.md": 6_000}
@@ -56,6 +58,8 @@ def python_invocation(command: str) -> tuple[list[str], list[str]] | None:
         return None
     if len(tokens) >= 3 and tokens[1] == "-m":
         program, rest = tokens[1:3], tokens[3:]
+        if rest[:1] == ["--engine"] and len(rest) >= 2:  # its flags are the engine's
+            program, rest = program + rest[:2], rest[2:]
     elif len(tokens) >= 2 and tokens[1].endswith(".py"):
         program, rest = tokens[1:2], tokens[2:]
     else:
@@ -85,6 +89,10 @@ def test_code_blocks_and_commands_are_parsed():
     assert python_invocation("python -m a.b --x 1 --y=2") == (["-m", "a.b"], ["--x", "--y"])
     assert python_invocation("python tools/s.py --steps 3") == (["tools/s.py"], ["--steps"])
     assert python_invocation("make test") is None
+    assert python_invocation("python -m a.t --engine r --x 1") == (
+        ["-m", "a.t", "--engine", "r"],
+        ["--x"],
+    )
     with pytest.raises(ValueError, match="python -c 1"):
         python_invocation("python -c 1")
 
@@ -119,9 +127,11 @@ def test_readme_python_block_runs(index):
 
 
 def _readme_python_commands() -> dict[tuple[str, ...], list[tuple[str, list[str]]]]:
-    """Every python command of the README's bash blocks, grouped by the program it runs."""
+    """Every python command of the bash blocks of :data:`COMMAND_PAGES`, grouped by the
+    program it runs."""
     by_program: dict[tuple[str, ...], list[tuple[str, list[str]]]] = {}
-    for block in code_blocks(_readme_text(), "bash"):
+    blocks = [b for page in COMMAND_PAGES for b in code_blocks(page.read_text("utf-8"), "bash")]
+    for block in blocks:
         for command in shell_commands(block):
             found = python_invocation(command)
             if found is not None:

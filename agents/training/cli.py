@@ -239,7 +239,11 @@ def config_from_namespace(ns: argparse.Namespace) -> TrainConfig:
     Raises:
         ValueError: For a bad value, naming its flag.
     """
-    options = {k: v for k, v in vars(ns).items() if k not in ("no_progress", "prior_option", "set")}
+    options = {
+        k: v
+        for k, v in vars(ns).items()
+        if k not in ("engine", "no_progress", "prior_option", "set")
+    }
     return TrainConfig(
         **options,
         prior_options=parse_options(ns.prior_option, "--prior-option"),
