@@ -258,8 +258,9 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             policy_kwargs=policy_kwargs,
             env_overrides=overrides,
         )
-    except (ValueError, FileNotFoundError) as exc:
-        # FileNotFoundError: a perception model file is missing (named in the message).
+    except (ValueError, FileNotFoundError, ModuleNotFoundError) as exc:
+        # FileNotFoundError: a perception model file is missing (named in the message);
+        # ModuleNotFoundError: an RLlib policy without the ray extra.
         message = str(exc)
         if message.startswith("policy options"):
             message = f"--policy-option: {message}"

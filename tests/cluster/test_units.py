@@ -210,3 +210,44 @@ def test_damaged_module_is_named(tmp_path):
     shutil.rmtree(ckpt / "learner_group")
     with pytest.raises(ValueError, match="module directory .* is missing"):
         rllib_policy.load_rllib_policy(ckpt)
+
+
+def test_commands_refuse_an_unreachable_address(capsys):
+    pytest.importorskip("ray.rllib")
+    from agents import evaluate
+    from agents.training import cli
+
+    address = f"127.0.0.1:{free_port()}"
+    with pytest.raises(SystemExit) as info:
+        cli.main(["--engine", "rllib", "--timesteps", "10", "--out", "x", "--address", address])
+    assert info.value.code == 2
+    assert f"--address {address}: no Ray head answers" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:
+        evaluate.main(["--policy", "heuristic", "--scenario", "clear", "--workers", "2",
+                       "--address", address])  # fmt: skip
+    assert info.value.code == 2
+    assert "no Ray head answers" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        evaluate.main(["--policy", "heuristic", "--scenario", "clear", "--address", address])
+    assert "needs --workers" in capsys.readouterr().err
+
+
+def test_module_of_another_env_is_refused(tmp_path):
+    pytest.importorskip("ray.rllib")
+    import gymnasium
+    from ray.rllib.algorithms.ppo.torch.default_ppo_torch_rl_module import (
+        DefaultPPOTorchRLModule,
+    )
+
+    ckpt = tmp_path / "ckpt"
+    (ckpt / rllib_policy.MODULE_PATH).parent.mkdir(parents=True)
+    (ckpt / "rllib_checkpoint.json").write_text("{}")
+    learned.write_policy_meta(ckpt, meta())
+    other = DefaultPPOTorchRLModule(  # a module for CartPole-sized observations
+        observation_space=gymnasium.spaces.Box(-1, 1, (4,), np.float32),
+        action_space=gymnasium.spaces.Box(-1, 1, (2,), np.float32),
+        model_config={"fcnet_hiddens": [8]},
+    )
+    other.save_to_path(str(ckpt / rllib_policy.MODULE_PATH))
+    with pytest.raises(ValueError, match=r"observations \(4,\).*a checkpoint of another env"):
+        rllib_policy.load_rllib_policy(ckpt)
