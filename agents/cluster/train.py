@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import json
 import math
-import platform
 import shutil
 import sys
 import time
@@ -45,14 +44,13 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-import numpy as np
-
 import envs
 from agents import learned
 from agents.cluster import policy as rllib_policy
 from agents.cluster.connect import connect
 from agents.training.callbacks import EvalLog, Evaluator
 from agents.training.config import EVAL_SEED_BASE, FLAGGED_ENV_FIELDS, PPO_HYPERPARAMETERS
+from agents.training.loop import VERSIONED, library_versions
 from common.checks import check_choice, check_number
 from envs.config import REWARD_MODES
 
@@ -178,8 +176,10 @@ def to_shared(agent_id: Any, *args: Any, **kwargs: Any) -> str:
 
 def ppo_settings(c: RllibTrainConfig) -> dict[str, Any]:
     """PPO's training settings: the SB3 path's (:data:`PPO_HYPERPARAMETERS`) in RLlib's names;
-    no KL penalty and no value clipping, as SB3's PPO."""
+    no KL penalty and no value clipping, as SB3's PPO. A budget below ``--train-batch-size``
+    is one batch of the budget's size."""
     h = PPO_HYPERPARAMETERS
+    batch = min(c.train_batch_size, c.timesteps)
     return {
         "lr": c.learning_rate,
         "gamma": h["gamma"],
@@ -190,8 +190,8 @@ def ppo_settings(c: RllibTrainConfig) -> dict[str, Any]:
         "grad_clip": h["max_grad_norm"],
         "use_kl_loss": False,
         "vf_clip_param": 1e6,
-        "train_batch_size_per_learner": c.train_batch_size,
-        "minibatch_size": c.minibatch_size,
+        "train_batch_size_per_learner": batch,
+        "minibatch_size": min(c.minibatch_size, batch),
         "num_epochs": c.num_epochs,
     }
 
@@ -282,22 +282,6 @@ def save_checkpoint(algo: Any, path: Path, meta: Mapping[str, Any]) -> Path:
     return path
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import pettingzoo
-    import ray
-    import torch
-
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "ray": ray.__version__,
-        "gymnasium": gymnasium.__version__,
-        "pettingzoo": pettingzoo.__version__,
-    }
-
-
 @dataclass(frozen=True)
 class RllibTrainResult:
     out: str
@@ -360,7 +344,7 @@ def train(
             "env_overrides": overrides,
             "eval_seed_base": EVAL_SEED_BASE,
             "cluster_resources": connect(c.address, c.num_cpus),
-            "versions": _versions(),
+            "versions": library_versions((*VERSIONED, "ray")),
         }
         (out / "config.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
         log = EvalLog(out / "eval_log.csv", append=c.resume is not None)

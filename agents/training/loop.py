@@ -13,13 +13,11 @@ import platform
 import sys
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 import envs
 from agents import learned
@@ -203,20 +201,16 @@ class TrainResult:
     env_steps_per_s: float  # env steps (3 robot steps each) per second of train_time_s
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import pettingzoo
-    import stable_baselines3
-    import torch
+VERSIONED = ("numpy", "torch", "stable_baselines3", "gymnasium", "pettingzoo")
+"""The libraries whose versions ``config.json`` records."""
 
-    return {
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gymnasium.__version__,
-        "pettingzoo": pettingzoo.__version__,
-    }
+
+def library_versions(names: Sequence[str] = VERSIONED) -> dict[str, str]:
+    """``{"python": ..., name: version}`` of the libraries ``names`` (imported)."""
+    import importlib
+
+    found = {name: importlib.import_module(name).__version__ for name in names}
+    return {"python": platform.python_version(), **found}
 
 
 def _check_n_steps(n_steps: int | None, algo: str) -> None:
@@ -333,7 +327,7 @@ def train(
             "env_overrides": overrides,
             "eval_seed_base": EVAL_SEED_BASE,
             "train_seeds": [c.seed + k for k in range(c.n_envs)],
-            "versions": _versions(),
+            "versions": library_versions(),
             "warm_start": warm,
         }
         if c.normalize != "none":

@@ -108,7 +108,7 @@ def test_num_cpus_is_for_a_local_instance_only(tmp_path):
 
 
 def test_ppo_settings_are_the_sb3_paths(tmp_path):
-    s = ppo_settings(RllibTrainConfig(timesteps=10, out=tmp_path, learning_rate=1e-4))
+    s = ppo_settings(RllibTrainConfig(timesteps=10**6, out=tmp_path, learning_rate=1e-4))
     h = PPO_HYPERPARAMETERS
     assert s["lr"] == 1e-4
     assert (s["gamma"], s["lambda_"], s["clip_param"]) == (
@@ -122,6 +122,9 @@ def test_ppo_settings_are_the_sb3_paths(tmp_path):
         h["max_grad_norm"],
     )
     assert s["use_kl_loss"] is False and s["num_epochs"] == h["n_epochs"]
+    assert (s["train_batch_size_per_learner"], s["minibatch_size"]) == (4000, 128)
+    small = ppo_settings(RllibTrainConfig(timesteps=100, out=tmp_path))  # one batch of 100
+    assert (small["train_batch_size_per_learner"], small["minibatch_size"]) == (100, 100)
 
 
 def test_sampled_steps_sum_robots_and_drop_nan():
