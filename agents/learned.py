@@ -76,6 +76,11 @@ META_NAME = "policy_meta.json"
 META_FORMAT = 1
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 PRETRAINED_MODEL = PRETRAINED_DIR / "model.zip"
+SHIPPED: dict[str, Path] = {
+    "pretrained": PRETRAINED_MODEL,  # the residual on a tuned heuristic
+    "pretrained-scratch": PRETRAINED_DIR / "scratch" / "model.zip",  # no prior, no cloning
+}
+"""The shipped policies by name (``agents/pretrained/``, package data)."""
 # Entries every SB3 model archive holds.
 _SB3_ENTRIES = ("data", "policy.pth")
 
@@ -245,16 +250,18 @@ def replay_buffer_path(model_path: str | Path) -> Path:
 
 
 def resolve_policy_path(path_or_name: str | Path) -> Path:
-    """``pretrained`` -> the shipped model; a directory -> its ``model.zip``; else the path."""
-    if isinstance(path_or_name, str) and path_or_name == "pretrained":
-        if not PRETRAINED_MODEL.is_file():
+    """A shipped name (:data:`SHIPPED`) -> its model; a directory -> its ``model.zip``; else
+    the path."""
+    if isinstance(path_or_name, str) and path_or_name in SHIPPED:
+        model = SHIPPED[path_or_name]
+        if not model.is_file():
             raise FileNotFoundError(
-                f"no pretrained policy is shipped yet ({PRETRAINED_MODEL} not found). Train "
-                f"one with `python -m agents.train --timesteps 200000 --scenario hard --out "
-                f"runs/train` and copy runs/train/model.zip and runs/train/{META_NAME} to "
-                f"{PRETRAINED_DIR}/, or pass the path of a model.zip"
+                f"the policy {path_or_name!r} is not shipped in this installation ({model} "
+                f"not found). Train one with `python -m agents.train --timesteps 200000 "
+                f"--scenario hard --out runs/train` and copy runs/train/model.zip and "
+                f"runs/train/{META_NAME} to {model.parent}/, or pass the path of a model.zip"
             )
-        return PRETRAINED_MODEL
+        return model
     if not isinstance(path_or_name, (str, Path)):
         raise ValueError(
             f"policy must be 'pretrained' or a path to a model .zip, got {path_or_name!r}"

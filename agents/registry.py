@@ -41,10 +41,10 @@ POLICIES: dict[str, PolicyFactory] = {
 
 def register_policy(name: str, factory: PolicyFactory) -> None:
     """Make ``make_policy(name, **kwargs)`` return ``factory(**kwargs)``."""
-    if not isinstance(name, str) or not name or name.endswith(".zip") or name == "pretrained":
+    if not isinstance(name, str) or not name or name.endswith(".zip") or name in learned.SHIPPED:
         raise ValueError(
-            f"policy name must be a non-empty string, not 'pretrained' and not "
-            f"ending in .zip, got {name!r}"
+            f"policy name must be a non-empty string, not a shipped policy's "
+            f"({', '.join(learned.SHIPPED)}) and not ending in .zip, got {name!r}"
         )
     POLICIES[name] = factory
 
@@ -62,7 +62,7 @@ def load_learned_policy(path: str | Path, **kwargs: Any) -> Policy:
 
 def policy_names() -> list[str]:
     """All names :func:`make_policy` accepts (besides ``.zip`` paths)."""
-    return sorted(POLICIES) + ["pretrained"]
+    return sorted(POLICIES) + list(learned.SHIPPED)
 
 
 def parse_options(options: Sequence[str], flag: str) -> dict[str, Any]:
@@ -101,8 +101,8 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         if kwargs:
             raise ValueError(f"learned policies take no options, got {sorted(kwargs)}")
         return rllib_policy.load_rllib_policy(name)
-    if name == "pretrained":
-        return load_learned_policy("pretrained", **kwargs)
+    if name in learned.SHIPPED:
+        return load_learned_policy(name, **kwargs)
     if name.endswith(".zip"):
         return load_learned_policy(name, **kwargs)
     if name not in POLICIES:

@@ -296,11 +296,12 @@ def test_loader_errors_name_the_file(shared_run, tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="not a valid JSON"):
         load_learned_policy(wrong_mode)
 
-    monkeypatch.setattr(learned, "PRETRAINED_MODEL", tmp_path / "pretrained" / "model.zip")
-    with pytest.raises(FileNotFoundError, match="python -m agents.train"):
-        load_learned_policy("pretrained")
-    monkeypatch.setattr(learned, "PRETRAINED_MODEL", Path(shared_run.model_path))
-    assert load_learned_policy("pretrained").mode == "shared"
+    for name in learned.SHIPPED:
+        monkeypatch.setitem(learned.SHIPPED, name, tmp_path / "pretrained" / "model.zip")
+        with pytest.raises(FileNotFoundError, match=f"{name}.*python -m agents.train"):
+            load_learned_policy(name)
+        monkeypatch.setitem(learned.SHIPPED, name, Path(shared_run.model_path))
+        assert load_learned_policy(name).mode == "shared"
 
 
 def test_central_policy_needs_every_robot(central_run):
