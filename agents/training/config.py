@@ -101,6 +101,8 @@ def streams_per_copy(mode: str) -> int:
 
 #: EnvConfig fields that have a training flag of their own (``--set`` may not give them).
 FLAGGED_ENV_FIELDS = ("reward_mode", "max_cycles", "paint_floor")
+#: Reward-shaping fields a resumed run may change (a curriculum's next stage).
+SHAPING_FIELDS = ("collision_penalty", "false_lock_penalty")
 
 
 def flag(name: str) -> str:
@@ -305,7 +307,8 @@ class TrainConfig:
 
     def _check_resume_meta(self) -> None:
         """A resumed run must act as the checkpoint was trained: the same algorithm, mode,
-        normalisation, floor, prior, residual scale and prior options (read from the
+        normalisation, floor, env settings but the reward shaping (:data:`SHAPING_FIELDS`,
+        which a curriculum changes), prior, residual scale and prior options (read from the
         ``policy_meta.json`` beside it, when there is one; :meth:`_check_paths` has checked
         the checkpoint itself), and a normalised one needs its statistics beside it.
 
@@ -351,8 +354,10 @@ class TrainConfig:
                 f"--resume {resume!r} was trained on {trained}, but paint_floor is "
                 f"{json.dumps(self.paint_floor)}; pass {floor_flag(painted)} to resume it"
             )
-        recorded = {k: v for k, v in meta["env_overrides"].items() if k not in FLAGGED_ENV_FIELDS}
-        asked = json.loads(json.dumps(dict(self.env_settings)))  # (tuples as JSON lists)
+        skip = FLAGGED_ENV_FIELDS + SHAPING_FIELDS
+        recorded = {k: v for k, v in meta["env_overrides"].items() if k not in skip}
+        asked = {k: v for k, v in self.env_settings.items() if k not in SHAPING_FIELDS}
+        asked = json.loads(json.dumps(asked))  # (tuples as JSON lists)
         if asked != recorded:
             raise ValueError(
                 f"--resume {resume!r} was trained with the env settings {recorded} "

@@ -330,13 +330,18 @@ def test_bad_set_pairs_name_the_flag_and_the_value(tmp_path, pair, message):
 
 
 def test_resume_needs_the_env_settings_it_was_trained_with(tmp_path):
-    ckpt = _checkpoint(tmp_path / "c", paint_floor=True, collision_penalty=0.3)
-    settings = {"collision_penalty": 0.3}
+    ckpt = _checkpoint(tmp_path / "c", paint_floor=True, collision_penalty=0.3, num_boxes=2)
+    settings = {"collision_penalty": 0.3, "num_boxes": 2}
     resumed = TrainConfig(10, out=tmp_path / "run", resume=ckpt, env_settings=settings)
     assert resumed.resume == ckpt
     with pytest.raises(ValueError) as err:
         TrainConfig(10, out=tmp_path / "run", resume=ckpt)
     assert str(err.value) == (
         f"--resume {str(ckpt)!r} was trained with the env settings "
-        "{'collision_penalty': 0.3} (--set), but they are {}"
+        "{'num_boxes': 2} (--set), but they are {}"
     )
+    # the reward shaping may change: the next stage of a curriculum
+    stage = {"collision_penalty": 1.0, "num_boxes": 2, "false_lock_penalty": 1.0}
+    nxt = TrainConfig(10, out=tmp_path / "run", resume=ckpt, env_settings=stage)
+    assert nxt.env_overrides()["collision_penalty"] == 1.0
+    assert TrainConfig(10, out=tmp_path / "run", resume=ckpt, env_settings={"num_boxes": 2})
