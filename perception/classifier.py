@@ -31,12 +31,23 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from perception.features import HOG_DIM, HS_DIM, feature_parameters
+from perception.features import HOG_DIM, HS_DIM, feature_parameters, hs_hue_offset
+from perception.target import TargetSpec
 
-__all__ = ["MODEL_FORMAT_VERSION", "LinearScoreModel", "train_linear_svm"]
+__all__ = [
+    "MODEL_FORMAT_VERSION",
+    "READABLE_FORMAT_VERSIONS",
+    "LinearScoreModel",
+    "train_linear_svm",
+]
 
-MODEL_FORMAT_VERSION: int = 2
-"""Version of the ``.npz`` layout written by ``LinearScoreModel.save``."""
+MODEL_FORMAT_VERSION: int = 3
+"""Version of the ``.npz`` layout written by ``LinearScoreModel.save`` (3: the target spec,
+``target_rgb``, ``image_size`` and ``trained_with``, beside the version 2 keys)."""
+READABLE_FORMAT_VERSIONS: tuple[int, ...] = (2, 3)
+"""Versions ``LinearScoreModel.load`` reads. A version 2 file records no target: it was
+made before a target could be chosen, for the default red car on 128 x 96 images, and it
+loads with that spec (``TargetSpec()``)."""
 
 _NAME_LEN = 32  # fixed width of the unicode arrays in a model file
 _KNOWN_DIMS = {"hog": HOG_DIM, "hs": HS_DIM}
@@ -56,6 +67,8 @@ _MODEL_KEYS = (
 )
 # Keys a model file may lack (files written before the key existed): their default values.
 _OPTIONAL_KEYS = {"margin_cap": math.inf}
+# The target spec's keys (format version 3).
+_TARGET_KEYS = ("target_rgb", "image_size", "trained_with")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -76,6 +89,9 @@ class LinearScoreModel:
             beyond some margin; without the cap, Platt's single slope is a compromise
             between its confident "no" and its bounded "yes", and its "yes" can outvote the
             other feature's "no" in the equal-weight sum.
+        target: what the model was trained for (target colour, image size); an H-S model's
+            ``hue_offset`` parameter must be the one of its target
+            (``features.hs_hue_offset`` of its hue anchor).
     """
 
     weights: NDArray[np.float64]
@@ -87,8 +103,11 @@ class LinearScoreModel:
     landmarks: NDArray[np.float32] | None = None
     gamma: float = 0.0
     margin_cap: float = math.inf
+    target: TargetSpec = dataclasses.field(default_factory=TargetSpec)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.target, TargetSpec):
+            raise ValueError(f"target must be a perception.target.TargetSpec, got {self.target!r}")
         cap = self.margin_cap
         if (
             isinstance(cap, bool)
@@ -161,6 +180,13 @@ class LinearScoreModel:
             if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
                 raise ValueError(f"feature_params[{key!r}] must be a number, got {value!r}")
             params[key] = float(value)
+        if self.feature == "hs" and "hue_offset" in params:
+            offset = hs_hue_offset(self.target.hue_anchor)
+            if params["hue_offset"] != offset:
+                raise ValueError(
+                    f"feature_params['hue_offset'] is {params['hue_offset']:g}, but the target "
+                    f"{self.target.rgb} (hue anchor {self.target.hue_anchor}) needs {offset}"
+                )
         object.__setattr__(self, "feature_params", types.MappingProxyType(params))
 
     @property
@@ -240,7 +266,9 @@ class LinearScoreModel:
         (float64 ``(D,)``), ``bias``, ``platt_a``, ``platt_b`` (float64 scalars), ``dim``
         (int64 scalar), ``param_names`` (``<U32`` ``(P,)``), ``param_values`` (float64
         ``(P,)``), ``landmarks``, ``gamma``, ``margin_cap`` (float64 scalar, may be inf;
-        files without it load with ``+inf``). The file is written to a temporary name and
+        files without it load with ``+inf``), and the target spec: ``target_rgb`` (float64
+        ``(3,)``), ``image_size`` (int64 ``(2,)``: width, height), ``trained_with``
+        (unicode scalar). The file is written to a temporary name and
         renamed, so a crash never leaves half a model behind. ``path`` is used as given
         (no ``.npz`` is appended).
         """
@@ -259,6 +287,9 @@ class LinearScoreModel:
             "landmarks": np.zeros((0, 0), np.float32) if self.landmarks is None else self.landmarks,
             "gamma": np.array(self.gamma, dtype=np.float64),
             "margin_cap": np.array(self.margin_cap, dtype=np.float64),
+            "target_rgb": np.array(self.target.rgb, dtype=np.float64),
+            "image_size": np.array(self.target.image_size, dtype=np.int64),
+            "trained_with": np.array(self.target.trained_with, dtype=np.str_),
         }
         tmp = f"{path}.tmp{os.getpid()}"
         try:
@@ -286,8 +317,8 @@ class LinearScoreModel:
             dim: expected feature dimension, or None (for ``"hog"``/``"hs"`` the dimension is
                 always checked against the extractor).
             feature_params: expected extraction parameters; None means the current
-                parameters of ``perception.features`` for ``"hog"``/``"hs"`` and no check for
-                other features.
+                parameters of ``perception.features`` for ``"hog"``/``"hs"`` (for ``"hs"``
+                with the hue offset of the file's target) and no check for other features.
 
         Returns:
             The model.
@@ -315,18 +346,26 @@ class LinearScoreModel:
         dim: int | None,
         feature_params: Mapping[str, float] | None,
     ) -> LinearScoreModel:
-        missing = [k for k in _MODEL_KEYS if k not in raw and k not in _OPTIONAL_KEYS]
+        version = _scalar(raw, "format_version", "iu") if "format_version" in raw else None
+        if version is not None and version not in READABLE_FORMAT_VERSIONS:
+            raise ValueError(
+                f"key 'format_version' is {version}, expected one of "
+                f"{', '.join(map(str, READABLE_FORMAT_VERSIONS))} (this version writes "
+                f"{MODEL_FORMAT_VERSION})"
+            )
+        keys = _MODEL_KEYS + (() if version == 2 else _TARGET_KEYS)
+        missing = [k for k in keys if k not in raw and k not in _OPTIONAL_KEYS]
         if missing:
-            raise ValueError(f"missing key(s) {missing}; a model file has keys {list(_MODEL_KEYS)}")
-        extra = sorted(set(raw) - set(_MODEL_KEYS))
+            raise ValueError(
+                f"missing key(s) {missing}; a version {version or MODEL_FORMAT_VERSION} model "
+                f"file has keys {list(keys)}"
+            )
+        extra = sorted(set(raw) - set(keys))
         if extra:
             raise ValueError(
-                f"unexpected key(s) {extra}; a model file has keys {list(_MODEL_KEYS)}"
+                f"unexpected key(s) {extra}; a version {version} model file has keys {list(keys)}"
             )
-
-        version = _scalar(raw, "format_version", "iu")
-        if version != MODEL_FORMAT_VERSION:
-            raise ValueError(f"key 'format_version' is {version}, expected {MODEL_FORMAT_VERSION}")
+        target = TargetSpec() if version == 2 else _target_spec(raw)
         name = str(_scalar(raw, "feature", "U"))
         if feature is not None and name != feature:
             raise ValueError(f"key 'feature' is {name!r}, expected {feature!r}")
@@ -396,7 +435,7 @@ class LinearScoreModel:
             )
         params = {str(n): float(v) for n, v in zip(names.tolist(), values.tolist(), strict=True)}
         if feature_params is None and name in _KNOWN_DIMS:
-            feature_params = feature_parameters(name)
+            feature_params = feature_parameters(name, hs_hue_offset(target.hue_anchor))
         if feature_params is not None:
             expected_params = {str(k): float(v) for k, v in feature_params.items()}
             if params != expected_params:
@@ -420,7 +459,27 @@ class LinearScoreModel:
             landmarks=landmarks.astype(np.float32) if kernel else None,
             gamma=gamma if kernel else 0.0,
             margin_cap=margin_cap,
+            target=target,
         )
+
+
+def _target_spec(raw: Mapping[str, NDArray[Any]]) -> TargetSpec:
+    """The target spec of a version 3 file's arrays."""
+    rgb, size = raw["target_rgb"], raw["image_size"]
+    if rgb.dtype.kind != "f" or rgb.shape != (3,) or not np.isfinite(rgb).all():
+        raise ValueError(
+            f"key 'target_rgb' must be 3 finite floats, got dtype {rgb.dtype} and shape {rgb.shape}"
+        )
+    if size.dtype.kind not in "iu" or size.shape != (2,):
+        raise ValueError(
+            f"key 'image_size' must be 2 integers (width, height), got dtype {size.dtype} "
+            f"and shape {size.shape}"
+        )
+    trained_with = str(_scalar(raw, "trained_with", "U"))
+    try:
+        return TargetSpec(tuple(rgb.tolist()), tuple(size.tolist()), trained_with)
+    except ValueError as err:
+        raise ValueError(f"keys 'target_rgb'/'image_size': {err}") from None
 
 
 def _read_npz(path: str) -> dict[str, NDArray[Any]]:
@@ -557,6 +616,7 @@ def train_linear_svm(
     feature_params: Mapping[str, float] | None = None,
     calibration_folds: int = 3,
     max_iter: int = 5000,
+    target: TargetSpec | None = None,
 ) -> LinearScoreModel:
     """Train one feature's linear SVM and its Platt calibration.
 
@@ -574,10 +634,12 @@ def train_linear_svm(
         C: SVM regularisation (> 0; smaller is stronger regularisation).
         feature: ``"hog"``, ``"hs"`` or a custom name; None infers ``"hog"``/``"hs"`` from D.
         feature_params: extraction parameters to store; None takes
-            ``features.feature_parameters(feature)`` for ``"hog"``/``"hs"`` and ``{}`` otherwise.
+            ``features.feature_parameters(feature)`` for ``"hog"``/``"hs"`` (with the
+            target's hue offset) and ``{}`` otherwise.
         calibration_folds: folds for the out-of-fold margins (>= 2); every class needs at
             least this many samples.
         max_iter: iteration limit of liblinear.
+        target: what the training data shows (None: the default ``TargetSpec()``).
 
     Returns:
         The trained ``LinearScoreModel``.
@@ -625,8 +687,9 @@ def train_linear_svm(
         raise ValueError(
             f"X has D={dim} columns but feature {feature!r} has dimension {_KNOWN_DIMS[feature]}"
         )
+    target = TargetSpec() if target is None else target
     if feature_params is None:
-        feature_params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
+        feature_params = _default_params(feature, target)
 
     seed = int(seed)
     margins = np.empty(xa.shape[0], dtype=np.float64)
@@ -648,7 +711,15 @@ def train_linear_svm(
         platt_b=platt_b,
         feature=feature,
         feature_params=feature_params,
+        target=target,
     )
+
+
+def _default_params(feature: str, target: TargetSpec) -> dict[str, float]:
+    """The extraction parameters of a known feature for ``target``; ``{}`` for others."""
+    if feature not in _KNOWN_DIMS:
+        return {}
+    return feature_parameters(feature, hs_hue_offset(target.hue_anchor))
 
 
 def calibrate(
@@ -705,10 +776,18 @@ def calibrate(
 
 
 def fit_linear_svm(
-    x: ArrayLike, y: ArrayLike, *, seed: int, C: float = 0.1, feature: str, max_iter: int = 5000
+    x: ArrayLike,
+    y: ArrayLike,
+    *,
+    seed: int,
+    C: float = 0.1,
+    feature: str,
+    max_iter: int = 5000,
+    target: TargetSpec | None = None,
 ) -> LinearScoreModel:
     """One ``LinearSVC`` fit (standardisation folded in), with a provisional sigmoid
-    (``a = 1, b = 0``) to be replaced by :func:`calibrate` on held-out data."""
+    (``a = 1, b = 0``) to be replaced by :func:`calibrate` on held-out data; ``target``
+    (None: the default) is recorded and gives the H-S hue offset."""
     xa = np.asarray(x, dtype=np.float64)
     if xa.ndim != 2 or xa.shape[0] == 0:
         raise ValueError(f"X must be a non-empty 2-D array (N, D), got shape {xa.shape}")
@@ -718,9 +797,15 @@ def fit_linear_svm(
     if isinstance(C, bool) or not isinstance(C, (int, float)) or not 0 < C < math.inf:
         raise ValueError(f"C must be a finite number > 0, got {C!r}")
     weights, bias = _fit_svm(xa, y01, float(C), int(seed), max_iter)
-    params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
+    target = TargetSpec() if target is None else target
     return LinearScoreModel(
-        weights=weights, bias=bias, platt_a=1.0, platt_b=0.0, feature=feature, feature_params=params
+        weights=weights,
+        bias=bias,
+        platt_a=1.0,
+        platt_b=0.0,
+        feature=feature,
+        feature_params=_default_params(feature, target),
+        target=target,
     )
 
 
@@ -734,6 +819,7 @@ def fit_kernel_svm(
     n_landmarks: int = 300,
     gamma_scale: float = 2.0,
     max_iter: int = 5000,
+    target: TargetSpec | None = None,
 ) -> LinearScoreModel:
     """A linear SVM on a Nystroem approximation of the RBF kernel (scikit-learn's
     ``Nystroem``), folded into one landmark model: ``margin = K(x, L) @ w + b``.
@@ -741,7 +827,8 @@ def fit_kernel_svm(
     ``gamma = gamma_scale / (2 * total variance of x)``; the map's normalisation and the
     standardisation of the mapped features are folded into ``w`` and ``b``, so scoring is one
     matrix product with the landmarks plus one with ``w``. The sigmoid is provisional
-    (``a = 1, b = 0``): call :func:`calibrate` on held-out data.
+    (``a = 1, b = 0``): call :func:`calibrate` on held-out data. ``target`` (None: the
+    default) is recorded.
     """
     import warnings
 
@@ -770,14 +857,15 @@ def fit_kernel_svm(
     bias = float(svm.intercept_[0]) - float(w_phi @ mean)
     # phi = K(x, L) @ normalization_.T, so phi @ w_phi = K @ (normalization_.T @ w_phi).
     weights = mapper.normalization_.T @ w_phi
-    params = feature_parameters(feature) if feature in _KNOWN_DIMS else {}
+    target = TargetSpec() if target is None else target
     return LinearScoreModel(
         weights=weights,
         bias=bias,
         platt_a=1.0,
         platt_b=0.0,
         feature=feature,
-        feature_params=params,
+        feature_params=_default_params(feature, target),
         landmarks=mapper.components_.astype(np.float32),
         gamma=gamma,
+        target=target,
     )

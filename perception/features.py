@@ -31,14 +31,22 @@ H-S histogram:
     The image is converted to HSV once (``cv2.COLOR_RGB2HSV``: H in [0, 180), S and V in
     [0, 256)). Each crop gets a ``HS_HUE_BINS x HS_SAT_BINS = 16 x 8`` histogram over
     ``[0, 180) x [0, 256)`` (``cv2.calcHist``), flattened hue-major (index
-    ``hue_bin * 8 + sat_bin``) and L1-normalised. The hue is first turned by
-    ``HS_HUE_OFFSET = 6`` (mod 180, about half a bin), so the hue bins are centred on 0,
-    11.25, 22.5, ... (hue bin 0 holds hues 174 .. 5): as in the proposals' sectors, red,
-    which wraps around 0/180, falls in one bin, and the target's red (hue about 1) and its
-    near twins (22 degrees off: hue about 12 and 170) lie in the middle of three bins rather
-    than on bin edges, where a little shading moved pixels between the target's bin and a
-    twin's (held-out evaluator: near twins 0.914 -> 0.986 fused, fused accuracy
-    0.962 -> 0.973).
+    ``hue_bin * 8 + sat_bin``) and L1-normalised. The hue is first turned by a hue offset
+    (mod 180) that centres hue bin 0 on the target's hue: ``hs_hue_offset(anchor) =
+    (HS_HUE_OFFSET - anchor) mod 180`` with ``HS_HUE_OFFSET = 6`` (about half a bin) and the
+    target's integer hue ``anchor`` (``perception.target.hue_anchor``), so bin 0 holds the
+    hues ``anchor - 6 .. anchor + 5`` and the bins are centred on ``anchor + k * 11.25``.
+    A model records its offset (``feature_parameters``) and its target, and the pipeline
+    extracts with the offset of its models. For the default red target (hue 0.8, anchor 0)
+    the offset is 6 and the bins are centred on 0, 11.25, 22.5, ... (hue bin 0 holds hues
+    174 .. 5): as in the proposals' sectors, red, which wraps around 0/180, falls in one bin,
+    and the target's red and its near twins (22 degrees off: hue about 12 and 170) lie in the
+    middle of three bins rather than on bin edges, where a little shading moved pixels
+    between the target's bin and a twin's (held-out evaluator: near twins 0.914 -> 0.986
+    fused, fused accuracy 0.962 -> 0.973). A target of any other hue gets the same
+    arrangement around its own hue. The other H-S settings assume no hue: 16 x 8 bins over
+    the whole hue and saturation ranges, and the two pixel rules below (dark pixels, the
+    floor's colour) read brightness and the frame's floor, not a hue.
     Nearly black pixels (V < ``HS_MIN_VALUE`` = 24) are left out through a mask, because
     their hue and saturation are dominated by noise (a pixel (5, 0, 2) has S = 255). Nearly
     white pixels are kept: their saturation is close to 0, which is stable and informative
@@ -92,6 +100,7 @@ __all__ = [
     "floor_colour",
     "hog_features",
     "hs_histograms",
+    "hs_hue_offset",
 ]
 
 HOG_WIN_SIZE: tuple[int, int] = (32, 24)
@@ -126,8 +135,8 @@ HS_MIN_VALUE: int = 24
 HS_DIM: int = HS_HUE_BINS * HS_SAT_BINS
 """Length of one H-S histogram (128)."""
 HS_HUE_OFFSET: int = 6
-"""Added to the hue (mod 180) before binning: about half a bin, so the bins are centred on
-hue 0 + k * 11.25."""
+"""About half a bin: the hue offset of a target whose hue anchor is 0 (the default red), for
+which the bins are centred on hue 0 + k * 11.25; ``hs_hue_offset`` gives any target's."""
 HS_FLOOR_ROWS: int = 2
 """Bottom image rows the floor colour is read from (``floor_colour``)."""
 HS_FLOOR_TOLERANCE: int = 6
@@ -137,7 +146,24 @@ HS_FLOOR_TOLERANCE: int = 6
 _TILE_BORDER = 1
 
 
-def feature_parameters(feature: str) -> dict[str, float]:
+def hs_hue_offset(anchor: int) -> int:
+    """The H-S hue offset that centres hue bin 0 on the integer hue ``anchor`` (OpenCV
+    units, ``perception.target.hue_anchor`` of the target): ``(HS_HUE_OFFSET - anchor) mod
+    180``; 6 for the default red (anchor 0), 74 for anchor 112 (a blue).
+
+    Raises:
+        ValueError: ``anchor`` is not an integer in [0, 180).
+    """
+    _check_hue("anchor", anchor)
+    return (HS_HUE_OFFSET - int(anchor)) % 180
+
+
+def _check_hue(name: str, value: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= value < 180:
+        raise ValueError(f"{name} must be an integer hue in [0, 180), got {value!r}")
+
+
+def feature_parameters(feature: str, hue_offset: int = HS_HUE_OFFSET) -> dict[str, float]:
     """The extraction parameters of one feature, as plain numbers.
 
     Stored inside every classifier model file so that a model trained with other
@@ -145,13 +171,15 @@ def feature_parameters(feature: str) -> dict[str, float]:
 
     Args:
         feature: ``"hog"`` or ``"hs"``.
+        hue_offset: the H-S hue offset (``hs_hue_offset`` of the target's hue anchor).
 
     Returns:
         A fresh dict ``name -> number``.
 
     Raises:
-        ValueError: if ``feature`` is not ``"hog"`` or ``"hs"``.
+        ValueError: if ``feature`` is not ``"hog"`` or ``"hs"``, or a bad ``hue_offset``.
     """
+    _check_hue("hue_offset", hue_offset)
     if feature == "hog":
         return {
             "win_width": float(HOG_WIN_SIZE[0]),
@@ -172,7 +200,7 @@ def feature_parameters(feature: str) -> dict[str, float]:
             "hue_bins": float(HS_HUE_BINS),
             "sat_bins": float(HS_SAT_BINS),
             "hue_max": float(HS_HUE_RANGE[1]),
-            "hue_offset": float(HS_HUE_OFFSET),
+            "hue_offset": float(hue_offset),
             "sat_max": float(HS_SAT_RANGE[1]),
             "min_value": float(HS_MIN_VALUE),
             "floor_rows": float(HS_FLOOR_ROWS),
@@ -300,13 +328,15 @@ def _hog_of_crops(
     return np.ascontiguousarray(descriptors, dtype=np.float32).reshape(n, HOG_DIM)
 
 
-@functools.lru_cache(maxsize=1)
-def _hue_offset_lut() -> NDArray[np.uint8]:
-    """``cv2.LUT`` table of an HSV image: hue ``h -> (h + HS_HUE_OFFSET) mod 180``,
-    saturation and value unchanged."""
+@functools.lru_cache(maxsize=16)
+def _hue_offset_lut(hue_offset: int) -> NDArray[np.uint8]:
+    """``cv2.LUT`` table of an HSV image: hue ``h -> (h + hue_offset) mod 180``,
+    saturation and value unchanged (read-only: it is shared)."""
     lut = np.repeat(np.arange(256, dtype=np.uint8)[:, None], 3, axis=1)
-    lut[:180, 0] = (np.arange(180) + HS_HUE_OFFSET) % 180
-    return lut.reshape(256, 1, 3)
+    lut[:180, 0] = (np.arange(180) + hue_offset) % 180
+    lut = lut.reshape(256, 1, 3)
+    lut.setflags(write=False)
+    return lut
 
 
 def floor_colour(
@@ -347,6 +377,7 @@ def _hs_from_bounds(
     hsv: NDArray[np.uint8],
     bounds: list[tuple[int, int, int, int]],
     image: NDArray[np.uint8] | None = None,
+    hue_offset: int = HS_HUE_OFFSET,
 ) -> NDArray[np.float32]:
     """H-S histograms of the crops; with the RGB ``image``, its floor-coloured pixels are
     left out (see the module docstring)."""
@@ -361,8 +392,9 @@ def _hs_from_bounds(
     ux0, uy0, ux1, uy1 = min(x0s), min(y0s), max(x1s), max(y1s)
     rect = hsv[uy0:uy1, ux0:ux1]
     bright = cv2.inRange(rect, (0, 0, HS_MIN_VALUE), (255, 255, 255))
-    # hue turned by HS_HUE_OFFSET (saturation and value unchanged): bins centred on hue 0
-    shifted = cv2.LUT(rect, _hue_offset_lut())
+    # hue turned by hue_offset (saturation and value unchanged): bin 0 centred on the
+    # target's hue
+    shifted = cv2.LUT(rect, _hue_offset_lut(int(hue_offset)))
     floor = None if image is None else floor_colour(image)
     if floor is not None:
         on_floor = cv2.inRange(image[uy0:uy1, ux0:ux1], *colour_range(floor, HS_FLOOR_TOLERANCE))
@@ -412,7 +444,10 @@ def _hsv_of(image: NDArray[np.uint8], hsv: NDArray[np.uint8] | None) -> NDArray[
 
 
 def hs_histograms(
-    image: NDArray[np.uint8], boxes: ArrayLike, hsv: NDArray[np.uint8] | None = None
+    image: NDArray[np.uint8],
+    boxes: ArrayLike,
+    hsv: NDArray[np.uint8] | None = None,
+    hue_offset: int = HS_HUE_OFFSET,
 ) -> NDArray[np.float32]:
     """L1-normalised Hue-Saturation histograms of the boxes of one RGB image, without the
     frame's floor-coloured pixels (see the module docstring).
@@ -422,21 +457,26 @@ def hs_histograms(
         boxes: ``(N, 4)`` boxes ``(x, y, w, h)`` in px; clamped to the image.
         hsv: the same image already converted with ``cv2.COLOR_RGB2HSV`` (pass it when
             several calls share one frame, to convert it only once), or None.
+        hue_offset: added to the hue before binning (``hs_hue_offset`` of the target).
 
     Returns:
         ``(N, HS_DIM)`` float32 histograms, index ``hue_bin * HS_SAT_BINS + sat_bin``, each
         row summing to 1.
 
     Raises:
-        ValueError: bad image or a degenerate box in ``boxes``.
+        ValueError: bad image, a degenerate box in ``boxes`` or a bad ``hue_offset``.
     """
     image = check_image("image", image)
+    _check_hue("hue_offset", hue_offset)
     bounds = _crop_bounds(boxes, image.shape[1], image.shape[0])
-    return _hs_from_bounds(_hsv_of(image, hsv), bounds, image)
+    return _hs_from_bounds(_hsv_of(image, hsv), bounds, image, hue_offset)
 
 
 def extract_features(
-    image: NDArray[np.uint8], boxes: ArrayLike, hsv: NDArray[np.uint8] | None = None
+    image: NDArray[np.uint8],
+    boxes: ArrayLike,
+    hsv: NDArray[np.uint8] | None = None,
+    hue_offset: int = HS_HUE_OFFSET,
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Both features of the boxes of one RGB image, validating and converting it once.
 
@@ -445,20 +485,22 @@ def extract_features(
         boxes: ``(N, 4)`` boxes ``(x, y, w, h)`` in px; clamped to the image.
         hsv: the same image already converted with ``cv2.COLOR_RGB2HSV`` (e.g. by the
             proposal stage), or None to convert it here.
+        hue_offset: the H-S hue offset (``hs_hue_offset`` of the target).
 
     Returns:
         ``(hog, hs)``: ``(N, HOG_DIM)`` and ``(N, HS_DIM)`` float32 arrays.
 
     Raises:
-        ValueError: bad ``image`` or a degenerate box in ``boxes``.
+        ValueError: bad ``image``, a degenerate box in ``boxes`` or a bad ``hue_offset``.
     """
-    return extract_features_many([image], [boxes], [hsv])
+    return extract_features_many([image], [boxes], [hsv], hue_offset)
 
 
 def extract_features_many(
     images: list[NDArray[np.uint8]],
     boxes: list[ArrayLike],
     hsvs: list[NDArray[np.uint8] | None] | None = None,
+    hue_offset: int = HS_HUE_OFFSET,
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """``extract_features`` of several images at once (e.g. the robots' frames of one
     step): the rows of every image's boxes, in order, as one array per feature. The HOG
@@ -469,6 +511,7 @@ def extract_features_many(
         ValueError: lists of different lengths, or as ``extract_features`` (the message
             names the image's index).
     """
+    _check_hue("hue_offset", hue_offset)
     hsvs = [None] * len(images) if hsvs is None else hsvs
     if not len(images) == len(boxes) == len(hsvs):
         raise ValueError(
@@ -480,6 +523,6 @@ def extract_features_many(
         image = check_image("image" if len(images) == 1 else f"images[{k}]", image)
         bounds = _crop_bounds(image_boxes, image.shape[1], image.shape[0])
         crops.append((image, bounds))
-        hs_rows.append(_hs_from_bounds(_hsv_of(image, hsv), bounds, image))
+        hs_rows.append(_hs_from_bounds(_hsv_of(image, hsv), bounds, image, hue_offset))
     hs = np.concatenate(hs_rows) if hs_rows else np.zeros((0, HS_DIM), np.float32)
     return _hog_of_crops(crops), hs

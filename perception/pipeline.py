@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from perception.classifier import LinearScoreModel
-from perception.features import extract_features_many
+from perception.features import extract_features_many, hs_hue_offset
 from perception.kcf import MIN_BOX_SIZE_PX, KCFConfig, KCFTracker
 from perception.metrics import box_iou
 from perception.models import load_models
@@ -61,8 +61,11 @@ class RobotPerception:
     """Per-robot perception state (the tracker) around shared, read-only models.
 
     Args:
-        models: ``(hog, hs)`` score models; the shipped ones if None.
-        proposal_config: settings of the candidate regions.
+        models: ``(hog, hs)`` score models; the shipped ones if None. The H-S histograms
+            are extracted with the hue offset of the models' target, and without a
+            ``proposal_config`` the proposal sectors are centred on its hue.
+        proposal_config: settings of the candidate regions; None: ``ProposalConfig`` with
+            ``hue_centre`` the models' target's hue anchor.
         kcf_config: settings of the KCF tracker.
         reanchor_iou: while tracking, the proposal with the largest IoU with the KCF box,
             if at least this, competes with that box for the tracked candidate: both are
@@ -100,16 +103,28 @@ class RobotPerception:
         self.reanchor_iou = reanchor_iou
         self.reanchor_margin = float(reanchor_margin)
         self._learn_pending = False  # the KCF locate of this frame awaits its learn
-        self.hog_model, self.hs_model = models if models is not None else load_models()
-        self.proposals = ProposalExtractor(proposal_config)
+        self._proposal_config = proposal_config
         self.tracker = KCFTracker(kcf_config)
         self._tracking = False
+        self.use_models(models if models is not None else load_models())
         # Time spent per stage since creation (seconds), for the throughput benchmark.
         self.stage_seconds = dict.fromkeys(("proposals", "kcf", "features", "scoring"), 0.0)
 
     @property
     def tracking(self) -> bool:
         return self._tracking
+
+    def use_models(self, models: tuple[LinearScoreModel, LinearScoreModel]) -> None:
+        """Perceive with ``(hog, hs)`` from now on (e.g. another target's models at an
+        episode's start): the H-S hue offset and, unless a proposal config was given, the
+        proposal sectors follow the models' target. The tracker is stopped."""
+        self.stop_tracking()
+        self.hog_model, self.hs_model = models
+        target = self.hs_model.target
+        self.hue_offset = hs_hue_offset(target.hue_anchor)
+        config = self._proposal_config or ProposalConfig(hue_centre=target.hue_anchor)
+        if getattr(self, "proposals", None) is None or self.proposals.config != config:
+            self.proposals = ProposalExtractor(config)
 
     def reset(self) -> None:
         self.stop_tracking()
@@ -256,7 +271,7 @@ def _score_boxes(
         return np.zeros((0, 2))
     first = perceptions[0]
     t0 = perf_counter()
-    hog, hs = extract_features_many(list(images), list(boxes), list(hsvs))
+    hog, hs = extract_features_many(list(images), list(boxes), list(hsvs), first.hue_offset)
     t1 = perf_counter()
     scores = np.column_stack([first.hog_model.score(hog), first.hs_model.score(hs)])
     t2 = perf_counter()

@@ -33,8 +33,12 @@ class ProposalConfig:
         sky_level: pixels with every channel at or above this are background (the renderer's
             clear colour is white).
         hue_bins: number of hue sectors; components are found per sector (adjacent objects
-            of different colour stay apart). Sectors are centred on hue 0, so red, which
-            wraps around 0/180, falls in one sector.
+            of different colour stay apart).
+        hue_centre: the hue sector 0 is centred on: the target's hue anchor
+            (``perception.target.hue_anchor``; ``RobotPerception`` takes it from its
+            models), so the target's pixels fall in the middle of one sector, not on a
+            sector edge where shading would split the car into two components. 0 for the
+            default red, which wraps around 0/180 and so falls in one sector.
         close_px: size of the morphological closing kernel.
         min_area_px: components smaller than this are dropped.
         min_side_px: components narrower or shorter than this are dropped (a tracker needs
@@ -47,6 +51,7 @@ class ProposalConfig:
     min_value: int = 40
     sky_level: int = 250
     hue_bins: int = 6
+    hue_centre: int = 0
     close_px: int = 3
     min_area_px: int = 10
     min_side_px: int = 3
@@ -59,6 +64,7 @@ class ProposalConfig:
             ("min_value", 0, 255),
             ("sky_level", 0, 256),
             ("hue_bins", 1, 36),
+            ("hue_centre", 0, 179),
             ("close_px", 1, 15),
             ("min_area_px", 1, 10_000),
             ("min_side_px", 2, 64),
@@ -77,9 +83,9 @@ class ProposalExtractor:
         self.config = config or ProposalConfig()
         k = self.config.close_px
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
-        # Hue -> sector, sectors centred on hue 0 (red wraps around 0/180).
+        # Hue -> sector, sector 0 centred on hue_centre (0: red wraps around 0/180).
         bins = self.config.hue_bins
-        hue = np.arange(256)
+        hue = np.arange(256) - self.config.hue_centre
         # (1 + sector: 0 is left for the background)
         self._sector_lut = (1 + (((hue + 90 // bins) % 180) * bins) // 180).astype(np.uint8)
         self.last_hsv: NDArray[np.uint8] | None = None

@@ -14,7 +14,8 @@ from perception.classifier import (
     _fit_platt,
     train_linear_svm,
 )
-from perception.features import HS_DIM, feature_parameters
+from perception.features import HS_DIM, feature_parameters, hs_hue_offset
+from perception.target import TargetSpec
 
 D = 12
 
@@ -261,7 +262,16 @@ def _rewrite(path: Path, drop: tuple[str, ...] = (), **changes) -> None:
     [
         ({"drop": ("platt_a",)}, r"missing key\(s\) \['platt_a'\]"),
         ({"extra": lambda a: np.zeros(2)}, r"unexpected key\(s\) \['extra'\]"),
-        ({"format_version": lambda a: np.array(99)}, "'format_version' is 99, expected 2"),
+        (
+            {"format_version": lambda a: np.array(99)},
+            "'format_version' is 99, expected one of 2, 3",
+        ),
+        ({"drop": ("target_rgb",)}, r"missing key\(s\) \['target_rgb'\]"),
+        ({"target_rgb": lambda a: a[:2]}, "'target_rgb' must be 3 finite floats"),
+        ({"target_rgb": lambda a: np.array([2.0, 0.0, 0.0])}, "values in \\[0, 1\\]"),
+        ({"image_size": lambda a: a.astype(np.float64)}, "'image_size' must be 2 integers"),
+        ({"image_size": lambda a: np.array([0, 96])}, "image_size must be a \\(width, height\\)"),
+        ({"trained_with": lambda a: np.array(1.0)}, "'trained_with' must be a unicode"),
         ({"format_version": lambda a: np.array(1.0)}, "'format_version' must be an integer"),
         ({"weights": lambda a: a.astype(np.int64)}, "'weights' must be a non-empty 1-D float"),
         ({"weights": lambda a: a.reshape(2, -1)}, "'weights' must be a non-empty 1-D float"),
@@ -423,3 +433,57 @@ def test_calibrate_with_a_margin_cap_fits_the_sigmoid_on_capped_margins() -> Non
     top = x[base.margin(x) > 0.5]  # every margin above the cap has the same score
     np.testing.assert_allclose(capped.score(top), math.tanh((a * 0.5 + b) / 2), atol=1e-15)
     assert calibrate(capped, x, y).margin_cap == 0.5  # None keeps the model's cap
+
+
+BLUE = TargetSpec((0.1, 0.3, 0.85), (160, 120), '{"scenario": "hard"}')
+
+
+def test_the_target_spec_is_saved_and_read_back(model: LinearScoreModel, tmp_path: Path) -> None:
+    import dataclasses
+
+    blue = dataclasses.replace(model, target=BLUE)
+    path = tmp_path / "m.npz"
+    blue.save(path)
+    with np.load(path, allow_pickle=False) as data:
+        assert int(data["format_version"]) == MODEL_FORMAT_VERSION == 3
+        np.testing.assert_array_equal(data["target_rgb"], [0.1, 0.3, 0.85])
+        np.testing.assert_array_equal(data["image_size"], [160, 120])
+    loaded = LinearScoreModel.load(path)
+    assert loaded.target == BLUE and loaded.target.hue_anchor == 112
+    # a model built without a target is of the default one: the red car on 128 x 96
+    assert model.target == TargetSpec() and model.target.image_size == (128, 96)
+
+
+def test_a_version_2_file_loads_as_the_default_target(model: LinearScoreModel, tmp_path) -> None:
+    path = tmp_path / "m.npz"
+    model.save(path)
+    # a file as version 2 wrote it: no target keys
+    _rewrite(
+        path, ("target_rgb", "image_size", "trained_with"), format_version=lambda a: np.array(2)
+    )
+    old = LinearScoreModel.load(path)
+    assert old.target == TargetSpec()
+    np.testing.assert_array_equal(old.weights, model.weights)
+    # ... and a version 2 file may not carry them
+    model.save(path)
+    _rewrite(path, format_version=lambda a: np.array(2))
+    with pytest.raises(ValueError, match=r"unexpected key\(s\) \['image_size', 'target_rgb'"):
+        LinearScoreModel.load(path)
+
+
+def test_an_hs_model_records_its_targets_hue_offset(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    x = rng.random((60, HS_DIM))
+    y = np.arange(60) % 2
+    hs = train_linear_svm(x, y, seed=0, feature="hs", target=BLUE)
+    # blue's hue is 112 (OpenCV units): (6 - 112) mod 180 = 74 centres bin 0 on it
+    assert hs.feature_params["hue_offset"] == 74.0 == hs_hue_offset(112)
+    path = tmp_path / "hs.npz"
+    hs.save(path)
+    assert LinearScoreModel.load(path, feature="hs").feature_params["hue_offset"] == 74.0
+    # the offset of another target is refused, on construction and on load
+    with pytest.raises(ValueError, match="'hue_offset'\\] is 6, but the target"):
+        LinearScoreModel(hs.weights, 0.0, 1.0, 0.0, "hs", feature_parameters("hs"), target=BLUE)
+    _rewrite(path, target_rgb=lambda a: np.array([0.85, 0.12, 0.1]))
+    with pytest.raises(ValueError, match=r"'hue_offset': \(74.0, 6.0\)"):
+        LinearScoreModel.load(path, feature="hs")

@@ -24,6 +24,7 @@ from perception.features import (
     floor_colour,
     hog_features,
     hs_histograms,
+    hs_hue_offset,
 )
 
 H, W = 96, 128  # non-square on purpose: axis mix-ups show
@@ -106,6 +107,34 @@ def test_hsv_input_gives_the_same_histograms() -> None:
     image = _textured_image(3)
     hsv = cv2.cvtColor(image, cv2.COLOR_RGB2HSV)
     np.testing.assert_array_equal(hs_histograms(image, BOXES), hs_histograms(image, BOXES, hsv=hsv))
+
+
+def test_the_hue_offset_centres_bin_zero_on_the_targets_hue() -> None:
+    # offset = (6 - anchor) mod 180; hue h falls in bin floor(((h + offset) mod 180) / 11.25)
+    assert hs_hue_offset(0) == 6 and hs_hue_offset(112) == 74 and hs_hue_offset(3) == 3
+    assert hs_hue_offset(179) == 7
+    # anchor 112 (blue): bin 0 holds 106 .. 117, bin 1 from 118, bin 15 ends at 105
+    expected = {106: 0, 112: 0, 117: 0, 118: 1, 105: 15, 95: 15, 94: 14}
+    hsv = np.zeros((H, W, 3), dtype=np.uint8)
+    hsv[..., 1:] = 255
+    for i, hue in enumerate(expected):
+        hsv[:8, 8 * i : 8 * i + 8, 0] = hue
+    image = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+    image[-2:] = _textured_image()[-2:]  # no floor colour: every pixel counts
+    boxes = [[8 * i, 0, 8, 8] for i in range(len(expected))]
+    hs = hs_histograms(image, boxes, hsv=hsv, hue_offset=74)
+    for row, (hue, hue_bin) in zip(hs, expected.items(), strict=True):
+        assert row[hue_bin * HS_SAT_BINS + HS_SAT_BINS - 1] == pytest.approx(1.0), hue
+    # the same rows through extract_features, and the offset is recorded as a parameter
+    _, hs_again = extract_features(image, boxes, hsv=hsv, hue_offset=74)
+    np.testing.assert_array_equal(hs_again, hs)
+    assert feature_parameters("hs", 74)["hue_offset"] == 74.0
+    assert feature_parameters("hs")["hue_offset"] == float(HS_HUE_OFFSET)
+    for bad in (180, -1, 6.0, True):
+        with pytest.raises(ValueError, match="hue_offset must be an integer hue in"):
+            hs_histograms(image, boxes, hue_offset=bad)
+    with pytest.raises(ValueError, match="anchor must be an integer hue"):
+        hs_hue_offset(200)
 
 
 def test_hue_bins_are_centred_on_hue_zero() -> None:

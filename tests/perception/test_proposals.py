@@ -1,5 +1,6 @@
 import inspect
 
+import cv2
 import numpy as np
 import pytest
 
@@ -33,6 +34,26 @@ def test_finds_the_coloured_objects_under_changed_light(light, scale):
     assert len(boxes) == 2
     assert _contains(boxes, (20, 50, 30, 14))
     assert _contains(boxes, (80, 52, 20, 14))
+
+
+def test_sectors_are_centred_on_the_hue_centre():
+    """Two touching blocks of hues 100 and 110 (OpenCV units): with 6 sectors of 30 around
+    hue 0 they fall in sectors [75, 105) and [105, 135), two boxes; centred on 105 they
+    share the sector [90, 120), one box. Red (hue 0) splits the other way round."""
+    hsv = np.zeros((96, 128, 3), np.uint8)
+    hsv[..., 2] = 200  # grey background (saturation 0)
+    hsv[40:60, 20:50] = (100, 220, 200)
+    hsv[40:60, 50:80] = (110, 220, 200)
+    img = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+    assert len(ProposalExtractor()(img)) == 2
+    merged = ProposalExtractor(ProposalConfig(hue_centre=105))(img)
+    np.testing.assert_array_equal(merged, [[20, 40, 60, 20]])
+    hsv[40:60, 20:50, 0], hsv[40:60, 50:80, 0] = 175, 5  # red on both sides of 0
+    red = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)
+    assert len(ProposalExtractor()(red)) == 1
+    assert len(ProposalExtractor(ProposalConfig(hue_centre=15))(red)) == 2  # [150, 0), [0, 30)
+    with pytest.raises(ValueError, match="hue_centre"):
+        ProposalConfig(hue_centre=180)
 
 
 def test_adjacent_objects_of_different_hue_stay_apart():
@@ -277,3 +298,39 @@ def test_reanchor_settings_are_validated(name, value):
     with pytest.raises(ValueError, match=name) as info:
         RobotPerception(_random_models(), **{name: value})
     assert repr(value) in str(info.value)
+
+
+def test_perception_follows_its_models_target_hue():
+    """Models of a blue target (hue anchor 112): the H-S histograms are taken with hue
+    offset (6 - 112) mod 180 = 74 and the proposal sectors centred on 112; switching to
+    the default red models (anchor 0) brings back offset 6 and sectors around 0."""
+    from perception.classifier import LinearScoreModel
+    from perception.features import HOG_DIM, HS_DIM, extract_features, feature_parameters
+    from perception.target import TargetSpec
+
+    rng = np.random.default_rng(4)
+    blue = TargetSpec((0.1, 0.3, 0.85))
+    models = (
+        LinearScoreModel(rng.normal(size=HOG_DIM), 0.0, 1.0, 0.0, "hog", target=blue),
+        LinearScoreModel(
+            rng.normal(size=HS_DIM), 0.1, 1.5, 0.0, "hs", feature_parameters("hs", 74), target=blue
+        ),
+    )
+    perception = RobotPerception(models)
+    assert perception.hue_offset == 74 and perception.proposals.config.hue_centre == 112
+    image = _scene()
+    m = perception.measure(image)
+    assert len(m.boxes) == 2
+    _, hs = extract_features(image, m.boxes, hue_offset=74)
+    np.testing.assert_array_equal(m.scores[:, 1], models[1].score(hs))
+    _, hs_red_bins = extract_features(image, m.boxes)
+    assert not np.array_equal(hs, hs_red_bins)  # the offset matters
+    red = tuple(
+        LinearScoreModel(mod.weights, 0.0, 1.0, 0.0, mod.feature, feature_parameters(mod.feature))
+        for mod in models
+    )
+    perception.use_models(red)
+    assert perception.hue_offset == 6 and perception.proposals.config.hue_centre == 0
+    # a given proposal config is kept whatever the models' target
+    fixed = RobotPerception(models, proposal_config=ProposalConfig(hue_centre=3))
+    assert fixed.proposals.config.hue_centre == 3 and fixed.hue_offset == 74
