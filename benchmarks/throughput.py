@@ -405,7 +405,8 @@ def scaling(steps: int, seed: int, rounds: int = 3) -> dict[str, list[dict]]:
     """The step cost over resolutions and look-alike counts, with the floor rendered."""
     rows_res = []
     for w, h in ((64, 48), (128, 96), (192, 144), (256, 192), (320, 240)):
-        size = dict(image_width=w, image_height=h)
+        # (the shipped models are trained on 128 x 96 images; this times the step only)
+        size = dict(image_width=w, image_height=h, allow_model_mismatch=(w, h) != (128, 96))
         floor, full, render_ms = _best_of(rounds, steps, seed, paint_floor=False, **size)
         rows_res.append(
             {

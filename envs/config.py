@@ -7,6 +7,7 @@ Scenario presets (``envs.scenarios``) are built from this class with keyword ove
 
 from __future__ import annotations
 
+import colorsys
 import dataclasses
 import json
 import math
@@ -16,11 +17,17 @@ from typing import Any
 
 from common.checks import check_choice, check_number
 from common.pairs import parse_pairs
+from perception.target import DEFAULT_TARGET_RGB
 
 REWARD_MODES = ("visibility", "confidence", "contribution")
 LIGHT_MODES = ("fixed", "per_episode", "per_camera")
 LAYOUTS = ("random", "paper")
 FUSION_MODES = ("adaptive", "fixed", "single", "hog", "hs")
+TARGET_MIN_SATURATION = 0.7
+"""Least HSV saturation of a target colour (see ``_check_target_rgb``)."""
+TARGET_MIN_VALUE = 0.5
+"""Least HSV value (brightness) of a target colour."""
+MAX_TARGET_CHOICES = 16
 
 
 def _check_range(
@@ -47,9 +54,54 @@ def _check_rgb(name: str, value: Any) -> None:
     if (
         not isinstance(value, tuple)
         or len(value) != 3
-        or not all(isinstance(v, (int, float)) and 0.0 <= v <= 1.0 for v in value)
+        or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and 0.0 <= v <= 1.0
+            for v in value
+        )
     ):
         raise ValueError(f"{name} must be an (r, g, b) tuple with values in [0, 1], got {value!r}")
+
+
+def _check_target_rgb(name: str, value: Any) -> None:
+    """A target colour the proposal stage can find: ``perception.proposals`` keeps pixels
+    of saturation >= 140/255 and value >= 40/255, and the lights lower both (specular
+    highlights the saturation, shading the value), so the colour itself needs a margin."""
+    _check_rgb(name, value)
+    _, saturation, brightness = colorsys.rgb_to_hsv(*value)
+    if saturation < TARGET_MIN_SATURATION or brightness < TARGET_MIN_VALUE:
+        raise ValueError(
+            f"{name} must be a saturated, bright colour (HSV saturation >= "
+            f"{TARGET_MIN_SATURATION}, value >= {TARGET_MIN_VALUE}: the proposal stage finds "
+            f"strongly coloured objects only), got {value!r} (saturation {saturation:.2f}, "
+            f"value {brightness:.2f})"
+        )
+
+
+def _target_choices(value: Any) -> tuple[tuple[tuple[float, float, float], str | None], ...]:
+    """``target_choices`` checked, with every list made a tuple (JSON gives lists)."""
+    form = (
+        "target_choices must be a sequence of (target_colour_rgb, model_dir) pairs, "
+        "model_dir a directory path string or None (the shipped models)"
+    )
+    if isinstance(value, (str, bytes)) or not isinstance(value, (tuple, list)):
+        raise ValueError(f"{form}, got {value!r}")
+    if len(value) > MAX_TARGET_CHOICES:
+        raise ValueError(
+            f"target_choices holds at most {MAX_TARGET_CHOICES} pairs, got {len(value)}"
+        )
+    out = []
+    for i, entry in enumerate(value):
+        if not isinstance(entry, (tuple, list)) or len(entry) != 2:
+            raise ValueError(f"{form}; entry {i} is {entry!r}")
+        rgb, model_dir = entry
+        rgb = tuple(rgb) if isinstance(rgb, (tuple, list)) else rgb
+        _check_target_rgb(f"target_choices[{i}] colour", rgb)
+        if model_dir is not None and (not isinstance(model_dir, str) or not model_dir):
+            raise ValueError(f"{form}; entry {i} has model_dir {model_dir!r}")
+        if any(rgb == seen for seen, _ in out):
+            raise ValueError(f"target_choices has the colour {rgb!r} twice (entry {i})")
+        out.append((rgb, model_dir))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -84,9 +136,10 @@ class EnvConfig:
     camera_mount_forward_m: float = 0.2
     camera_pitch_deg: float = 8.0
 
-    # Target car.
+    # Target car. Its colour is a scene setting: the look-alikes' colours derive from it
+    # (envs.layout), and the perception models must be trained for it (model_dir).
     target_speed_mps: float = 0.25
-    target_colour_rgb: tuple[float, float, float] = (0.85, 0.12, 0.10)
+    target_colour_rgb: tuple[float, float, float] = DEFAULT_TARGET_RGB
 
     # Look-alikes: same shape other colour, same colour other shape, same shape nearby hue.
     num_shape_twins: int = 0
@@ -114,8 +167,16 @@ class EnvConfig:
     collision_penalty: float = 0.1
     false_lock_penalty: float = 0.5
 
-    # Perception models (None: the shipped default models).
+    # Perception models (None: the shipped default models, trained for the default red
+    # target). The env refuses models trained for another target colour or image size
+    # (envs.targets), unless allow_model_mismatch.
     model_dir: str | None = None
+    allow_model_mismatch: bool = False
+    # Appearance randomisation: (target_colour_rgb, model_dir) pairs; when given, every
+    # reset draws one from the env's seeded generator, and the episode has that target
+    # colour and perceives with that directory's models (target_colour_rgb and model_dir
+    # must then stay at their defaults). Empty: the one target of the two fields above.
+    target_choices: tuple[tuple[tuple[float, float, float], str | None], ...] = ()
     # BLAS threads of the process, set when the env is created (0: leave them as they are);
     # see perception/threads.py.
     blas_threads: int = 1
@@ -171,7 +232,7 @@ class EnvConfig:
         )
         _check_range("camera_pitch_deg", self.camera_pitch_deg, -45.0, 80.0)
         _check_range("target_speed_mps", self.target_speed_mps, 0.0, 3.0)
-        _check_rgb("target_colour_rgb", self.target_colour_rgb)
+        _check_target_rgb("target_colour_rgb", self.target_colour_rgb)
         for name in (
             "num_shape_twins",
             "num_colour_twins",
@@ -201,13 +262,22 @@ class EnvConfig:
                 f"model_dir must be None (the shipped models) or a directory path "
                 f"string, got {self.model_dir!r}"
             )
+        object.__setattr__(self, "target_choices", _target_choices(self.target_choices))
+        if self.target_choices and (
+            self.model_dir is not None or self.target_colour_rgb != DEFAULT_TARGET_RGB
+        ):
+            raise ValueError(
+                "target_choices gives every episode's target colour and model directory: "
+                "leave target_colour_rgb and model_dir at their defaults with it, got "
+                f"target_colour_rgb={self.target_colour_rgb!r}, model_dir={self.model_dir!r}"
+            )
         _check_range("blas_threads", self.blas_threads, 0, 256, integer=True)
         _check_range("opencv_threads", self.opencv_threads, 0, 256, integer=True)
         check_choice("fusion_mode", self.fusion_mode, FUSION_MODES)
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)
         _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)
-        for name in ("research_on_loss", "reanchor_tracker", "paint_floor"):
+        for name in ("research_on_loss", "reanchor_tracker", "paint_floor", "allow_model_mismatch"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"{name} must be a bool (True or False), got {getattr(self, name)!r}"

@@ -23,15 +23,21 @@ CAR_BODY_TOP_M = 0.18
 CAR_CABIN_TOP_M = 0.28
 CAR_RADIUS_M = float(np.hypot(CAR_HALF_LENGTH_M, CAR_HALF_WIDTH_M))
 
-# Colours chosen far from the target's hue for shape twins, muted ones for occluders.
-SHAPE_TWIN_COLOURS = (
+# The colours of shape twins, in the order they are used: those far from the target's hue
+# (``shape_twin_colours``); the last, red, is for targets of other hues. Muted colours for
+# occluders.
+SHAPE_TWIN_PALETTE = (
     (0.12, 0.25, 0.85),
     (0.1, 0.65, 0.2),
     (0.9, 0.85, 0.15),
     (0.55, 0.2, 0.75),
     (0.15, 0.7, 0.75),
     (0.95, 0.95, 0.95),
+    (0.85, 0.12, 0.10),
 )
+ACHROMATIC_SATURATION = 0.25
+"""A palette colour of HSV saturation below this has no hue to speak of (white): it is far
+from every target's colour."""
 OCCLUDER_COLOURS = ((0.45, 0.38, 0.3), (0.35, 0.4, 0.48), (0.55, 0.55, 0.5), (0.3, 0.33, 0.3))
 COLOUR_TWIN_SHAPES = ("box", "cylinder", "sphere")
 
@@ -127,6 +133,28 @@ def hue_shift(rgb: tuple[float, float, float], degrees: float) -> tuple[float, f
     value kept: the colour of a near twin of the target."""
     h, s, v = colorsys.rgb_to_hsv(*rgb)
     return tuple(float(c) for c in colorsys.hsv_to_rgb((h + degrees / 360.0) % 1.0, s, v))
+
+
+def hue_distance_deg(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    """The angle between the hues of two RGB colours, in degrees (0 to 180)."""
+    d = abs(colorsys.rgb_to_hsv(*a)[0] - colorsys.rgb_to_hsv(*b)[0]) * 360.0
+    return min(d, 360.0 - d)
+
+
+def shape_twin_colours(cfg: EnvConfig) -> tuple[tuple[float, float, float], ...]:
+    """The colours of the target's shape twins, derived from its colour: the colours of
+    ``SHAPE_TWIN_PALETTE``, in order, whose hue is at least twice the near twins' offset
+    (``near_twin_hue_offset_deg``) away from the target's, so that a shape twin is never
+    nearer the target's hue than its near twins are, and achromatic ones (white); shape twin
+    ``i`` takes entry ``i`` modulo their number. For the default red target that is the
+    palette without its red."""
+    target, min_deg = cfg.target_colour_rgb, 2.0 * cfg.near_twin_hue_offset_deg
+    return tuple(
+        rgb
+        for rgb in SHAPE_TWIN_PALETTE
+        if colorsys.rgb_to_hsv(*rgb)[1] < ACHROMATIC_SATURATION
+        or hue_distance_deg(rgb, target) >= min_deg
+    )
 
 
 def _loop_path(cfg: EnvConfig, rng: np.random.Generator, scale: float) -> Path:
@@ -282,10 +310,11 @@ def random_layout(cfg: EnvConfig, rng: np.random.Generator, num_robots: int = 3)
 
     placed = np.zeros((0, 3))  # (x, y, radius) of static things, for spacing
     mover_count = 0
+    twin_colours = shape_twin_colours(cfg)
     for idx, (kind, i) in enumerate(kinds):
         shape, size, radius = object_shape(kind, i, rng)
         if kind == "shape_twin":
-            rgb = SHAPE_TWIN_COLOURS[i % len(SHAPE_TWIN_COLOURS)]
+            rgb = twin_colours[i % len(twin_colours)]
         elif kind == "colour_twin":
             rgb = cfg.target_colour_rgb
         elif kind == "near_twin":

@@ -125,10 +125,11 @@ class MultiRobotTrackingEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         if seed is not None or self._np_random is None:
             self._np_random, _ = seeding.np_random(seed)
-        if self.config.layout == "paper":
-            self._layout = paper_layout(self.config)
+        cfg = self._sensing.draw_target(self._np_random)  # (EnvConfig.target_choices)
+        if cfg.layout == "paper":
+            self._layout = paper_layout(cfg)
         else:
-            self._layout = random_layout(self.config, self._np_random, NUM_ROBOTS)
+            self._layout = random_layout(cfg, self._np_random, NUM_ROBOTS)
         self._world.build(self._layout)
         self.agents = list(self.possible_agents)
         self._cycle = 0

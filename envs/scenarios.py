@@ -16,12 +16,12 @@ from envs.geometry import Path, unicycle_step, wrap_angle
 from envs.layout import (
     CAR_RADIUS_M,
     FIXED_LIGHT,
-    SHAPE_TWIN_COLOURS,
     Layout,
     Light,
     ObjectSpec,
     hue_shift,
     object_shape,
+    shape_twin_colours,
 )
 
 _LOOKALIKES = dict(num_shape_twins=3, num_colour_twins=3, num_near_twins=2, num_moving_lookalikes=3)
@@ -93,7 +93,7 @@ def paper_layout(cfg: EnvConfig) -> Layout:
             "shape_twin_0",
             "shape_twin",
             "car",
-            SHAPE_TWIN_COLOURS[0],
+            shape_twin_colours(cfg)[0],
             car[1],
             -1.2,
             -0.9,

@@ -18,10 +18,10 @@ import numpy as np
 from envs import observations as obs_table
 from envs.config import EnvConfig
 from envs.geometry import team_candidate_points
+from envs.targets import TargetModels
 from envs.world import NUM_ROBOTS, CameraFrame, World
 from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion
 from perception.freespace import FreeSpace, FreeSpaceConfig
-from perception.models import load_models
 from perception.pipeline import REANCHOR_IOU, FrameMeasurement, RobotPerception, measure_team
 from perception.threads import set_blas_threads, set_opencv_threads
 
@@ -81,6 +81,7 @@ class TeamSensing:
         cfg: the env's config (threads, models, camera, fusion and tracker settings).
 
     Attributes:
+        targets: the config's target(s) and their checked models (``envs.targets``).
         perception: each robot's ``RobotPerception`` (proposals, scores, KCF tracker).
         free_space: each robot's ``FreeSpace`` (it learns the floor colour over frames).
         fusion: the team's ``TeamFusion`` (eqs. 1, 2, 11, 15 and Algorithm 1).
@@ -88,13 +89,16 @@ class TeamSensing:
 
     Raises:
         ValueError: a camera pitch and field of view under which the free space sees no
-            floor (naming both), or a model directory without valid models.
+            floor (naming both), a model directory without valid models, or models trained
+            for another target colour or image size (``envs.targets.check_models``).
     """
 
     def __init__(self, cfg: EnvConfig) -> None:
         set_blas_threads(cfg.blas_threads)
         set_opencv_threads(cfg.opencv_threads)
-        models = load_models(cfg.model_dir)
+        self.targets = TargetModels(cfg)
+        self._target_index = 0
+        models = self.targets.models[0]
         try:
             self.free_space = [
                 FreeSpace(
@@ -130,6 +134,16 @@ class TeamSensing:
             )
         )
         self.stage_seconds = dict.fromkeys(STAGES, 0.0)
+
+    def draw_target(self, rng: np.random.Generator) -> EnvConfig:
+        """The next episode's target (``TargetModels.draw``): the robots perceive with its
+        models from now on; returns the episode's config (its target colour)."""
+        index = self.targets.draw(rng)
+        if index != self._target_index:
+            for perception in self.perception:
+                perception.use_models(self.targets.models[index])
+            self._target_index = index
+        return self.targets.config(index)
 
     def reset(self) -> None:
         """Forget the episode: trackers stopped, free-space floor colour and fusion reset."""

@@ -72,14 +72,17 @@ def test_make_by_id_equals_the_parallel_env_stepped_by_hand():
 
 
 def test_module_prefixed_id_and_rendering():
-    env = gymnasium.make(
-        f"agents.central:{ENV_ID}",
-        scenario="clear",
-        max_cycles=3,
-        render_mode="rgb_array",
-        image_width=64,
-        image_height=48,
-    )
+    # (64 x 48 images: the shipped models' are 128 x 96, so the env warns and goes on)
+    with pytest.warns(UserWarning, match="allow_model_mismatch=True: these are used"):
+        env = gymnasium.make(
+            f"agents.central:{ENV_ID}",
+            scenario="clear",
+            max_cycles=3,
+            render_mode="rgb_array",
+            image_width=64,
+            image_height=48,
+            allow_model_mismatch=True,
+        )
     try:
         env.reset(seed=0)
         frame = env.render()
