@@ -12,12 +12,17 @@ rendered camera frame with its features (HOG, H-S) and a label from the mask:
   colour_twin, near_twin, occluder, robot) or ``background``.
 
 Views are drawn at random around the target and around look-alikes (distance, bearing,
-heading offset), each under a freshly drawn light, in scenes of the ``hard`` preset.
+heading offset), each under a freshly drawn light, in scenes of the ``hard`` preset (or of
+any preset and ``EnvConfig`` settings, e.g. another target colour). The proposals and the
+H-S histograms are centred on the scene's target hue, as the env's perception centres them
+on its models' target.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,9 +31,10 @@ from envs.geometry import circle_collides
 from envs.layout import OCCLUDER_KINDS, random_layout, sample_light
 from envs.scenarios import make_config
 from envs.world import NUM_ROBOTS, World
-from perception.features import extract_features
+from perception.features import extract_features, hs_hue_offset
 from perception.metrics import box_iou
-from perception.proposals import ProposalExtractor
+from perception.proposals import ProposalConfig, ProposalExtractor
+from perception.target import hue_anchor
 
 KINDS = ("target", "shape_twin", "colour_twin", "near_twin", "occluder", "robot", "background")
 MIN_TARGET_BOX_PX = (8, 6)  # (w, h): smaller targets are not classified
@@ -97,15 +103,19 @@ def render_crops(
     proposals: ProposalExtractor | None = None,
     jitter_copies: int = 1,
     paint_floor: bool = False,
+    settings: Mapping[str, Any] | None = None,
 ) -> CropSet:
     """Render views of the given scenes and return their labelled crops (``paint_floor``:
-    ``EnvConfig.paint_floor`` of the scenario's config).
+    ``EnvConfig.paint_floor`` of the scenario's config; ``settings``: further ``EnvConfig``
+    overrides of the scenario, a ``paint_floor`` among them taking precedence).
 
     Every random choice comes from ``seed`` and the scene seeds, so the set is reproducible.
     """
-    proposals = proposals or ProposalExtractor()
     rng = np.random.default_rng(seed)
-    cfg: EnvConfig = make_config(scenario, paint_floor=paint_floor)
+    cfg: EnvConfig = make_config(scenario, **{"paint_floor": paint_floor, **(settings or {})})
+    anchor = hue_anchor(cfg.target_colour_rgb)
+    proposals = proposals or ProposalExtractor(ProposalConfig(hue_centre=anchor))
+    hue_offset = hs_hue_offset(anchor)
     world = World(cfg)
     hogs, hss, labels, kinds, scenes, heights = [], [], [], [], [], []
     try:
@@ -174,7 +184,7 @@ def render_crops(
                             best, best_iou = bid, v
                     if best is not None:
                         kind[i] = KINDS.index(kind_of[best])
-                hog, hs = extract_features(rgb, boxes)
+                hog, hs = extract_features(rgb, boxes, hue_offset=hue_offset)
                 hogs.append(hog)
                 hss.append(hs)
                 labels.append(lab)

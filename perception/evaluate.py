@@ -3,7 +3,15 @@
 Usage::
 
     python -m perception.evaluate --json FILE [--scenes 40] [--views 10] [--sequences 12]
-                                  [--frames 60] [--models DIR] [--no-paint-floor]
+                                  [--frames 60] [--model-dir DIR] [--no-paint-floor]
+                                  [--scenario hard] [--set NAME=VALUE ...]
+
+``--model-dir`` (or ``--models``) evaluates the models of a directory (default: the shipped
+ones) in scenes with ``--set`` (``envs.EnvConfig`` fields, e.g.
+``target_colour_rgb=0.1,0.3,0.85``; applied to every scene below), in the classifier's and
+the tracker's ``--scenario`` (default ``hard``). The models must be trained for the scenes'
+target colour and image size, as the env requires (``envs.targets.check_models``; ``--set
+allow_model_mismatch=true`` evaluates them anyway).
 
 Writes (and prints) at least:
 
@@ -68,7 +76,13 @@ def _lerp_light(a, b, t: float):
 
 
 def classifier_report(
-    models, scenes: int, views: int, seed: int, paint_floor: bool | None = None
+    models,
+    scenes: int,
+    views: int,
+    seed: int,
+    paint_floor: bool | None = None,
+    scenario: str = "hard",
+    settings: dict | None = None,
 ) -> dict:
     from envs.crops import KINDS, render_crops
 
@@ -76,7 +90,9 @@ def classifier_report(
         [EVAL_SCENE_BASE + i for i in range(scenes)],
         views,
         seed=seed,
+        scenario=scenario,
         paint_floor=_paint_floor(paint_floor),
+        settings=settings,
     )
     hog, hs = models
     d_hog, d_hs = hog.score(crops.hog), hs.score(crops.hs)
@@ -102,18 +118,27 @@ def classifier_report(
     return report
 
 
-def proposal_report(scenes: int, views: int, seed: int, paint_floor: bool | None = None) -> dict:
+def proposal_report(
+    scenes: int,
+    views: int,
+    seed: int,
+    paint_floor: bool | None = None,
+    settings: dict | None = None,
+    hue_centre: int = 0,
+) -> dict:
+    """Proposal recall in every random preset (with ``settings``), the proposal sectors
+    centred on ``hue_centre`` (the models' target's hue anchor, as the env centres them)."""
     from envs.crops import MIN_TARGET_BOX_PX, mask_boxes, place_view
     from envs.layout import random_layout, sample_light
     from envs.scenarios import make_config
     from envs.world import NUM_ROBOTS, CameraFrame, World
-    from perception.proposals import ProposalExtractor
+    from perception.proposals import ProposalConfig, ProposalExtractor
 
     rng = np.random.default_rng(seed)
-    proposals = ProposalExtractor()
+    proposals = ProposalExtractor(ProposalConfig(hue_centre=hue_centre))
     per_preset = {}
     for preset in ("clear", "lookalikes", "occlusion", "illumination", "hard"):
-        cfg = make_config(preset, paint_floor=_paint_floor(paint_floor))
+        cfg = make_config(preset, **{"paint_floor": _paint_floor(paint_floor), **(settings or {})})
         world = World(cfg)
         hits = total = 0
         for i in range(scenes):
@@ -167,6 +192,8 @@ def tracking_report(
     seed: int,
     reanchor_iou: float | None = None,
     paint_floor: bool | None = None,
+    scenario: str = "hard",
+    settings: dict | None = None,
 ) -> dict:
     """OTB scores of the tracked box of ``RobotPerception`` on rendered sequences (motion,
     occlusion, light change), and the per-frame perception and render times. With
@@ -178,7 +205,7 @@ def tracking_report(
     from perception.pipeline import RobotPerception
 
     rng = np.random.default_rng(seed)
-    cfg = make_config("hard", paint_floor=_paint_floor(paint_floor))
+    cfg = make_config(scenario, **{"paint_floor": _paint_floor(paint_floor), **(settings or {})})
     world = World(cfg)
     perception = RobotPerception(models, reanchor_iou=reanchor_iou)
     ious, errors, perc_ms, render_ms = [], [], [], []
@@ -239,7 +266,8 @@ def tracking_report(
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    from envs.config import EnvConfig
+    from envs.config import EnvConfig, parse_settings
+    from envs.scenarios import SCENARIOS, make_config
 
     parser = argparse.ArgumentParser(
         prog="python -m perception.evaluate", description="Evaluate perception on held-out scenes."
@@ -250,7 +278,29 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--sequences", type=int, default=12)
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--models", type=Path, default=None, help="model directory")
+    parser.add_argument(
+        "--model-dir",
+        "--models",
+        dest="models",
+        type=Path,
+        default=None,
+        help="perception models directory (default: the shipped models)",
+    )
+    parser.add_argument(
+        "--scenario",
+        default="hard",
+        choices=[s for s in SCENARIOS if s != "paper"],
+        help="the scenes of the classifier and tracking reports (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an envs.EnvConfig field of every evaluated scene, e.g. "
+        "target_colour_rgb=0.1,0.3,0.85 (as perception.train --set); repeatable",
+    )
     parser.add_argument(
         "--paint-floor",
         action=argparse.BooleanOptionalAction,
@@ -268,7 +318,25 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.seed < 0:
         parser.error(f"--seed must be >= 0, got {args.seed}")
     if args.models is not None and not args.models.is_dir():
-        parser.error(f"--models must be an existing model directory, got {str(args.models)!r}")
+        parser.error(f"--model-dir must be an existing model directory, got {str(args.models)!r}")
+    try:
+        args.settings = parse_settings(args.set, "--set")
+        args.config = make_config(args.scenario, **args.settings)
+    except ValueError as exc:
+        parser.error(str(exc))
+    if "paint_floor" in args.settings:
+        parser.error("--set paint_floor: use --paint-floor or --no-paint-floor")
+    if args.config.target_choices:
+        parser.error("--set target_choices: evaluate each colour with its own --model-dir")
+    from envs.targets import check_models
+    from perception.models import load_models
+
+    try:
+        args.loaded = load_models(args.models)
+        model_dir = None if args.models is None else str(args.models)
+        check_models(args.loaded, args.config.target_colour_rgb, args.config, model_dir)
+    except (ValueError, FileNotFoundError) as exc:
+        parser.error(str(exc))
     if not args.json.parent.exists():
         parser.error(f"--json: directory {str(args.json.parent)!r} does not exist")
     return args
@@ -276,20 +344,31 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
-    from perception.models import load_models
     from perception.pipeline import REANCHOR_IOU
     from perception.threads import set_blas_threads, set_opencv_threads
 
     set_blas_threads(1)  # as in the env: the timings are of single-threaded perception
     set_opencv_threads(1)
-    models = load_models(args.models)
+    models = args.loaded
+    scene = {"scenario": args.scenario, "settings": args.settings}
     t0 = time.perf_counter()
     paint = args.paint_floor
-    report = classifier_report(models, args.scenes, args.views, args.seed, paint)
-    report.update(proposal_report(max(1, args.scenes // 4), args.views, args.seed + 1, paint))
+    report = classifier_report(models, args.scenes, args.views, args.seed, paint, **scene)
+    report.update(
+        proposal_report(
+            max(1, args.scenes // 4),
+            args.views,
+            args.seed + 1,
+            paint,
+            args.settings,
+            models[1].target.hue_anchor,
+        )
+    )
     # The KCF tracker alone (its OTB scores), then the pipeline as the env runs it, with
     # re-anchoring on proposals (its OTB scores as tracked_*, and the timings).
-    kcf = tracking_report(models, args.sequences, args.frames, args.seed + 2, paint_floor=paint)
+    kcf = tracking_report(
+        models, args.sequences, args.frames, args.seed + 2, paint_floor=paint, **scene
+    )
     report.update({k: kcf[k] for k in ("kcf_success_auc", "kcf_precision_20px", "kcf_frames")})
     env_like = tracking_report(
         models,
@@ -298,6 +377,7 @@ def main(argv: list[str] | None = None) -> dict:
         args.seed + 2,
         reanchor_iou=REANCHOR_IOU,
         paint_floor=paint,
+        **scene,
     )
     report.update(
         {
@@ -318,6 +398,9 @@ def main(argv: list[str] | None = None) -> dict:
     report["eval_seconds"] = time.perf_counter() - t0
     report["eval_scene_base"] = EVAL_SCENE_BASE
     report["paint_floor"] = paint
+    report["model_dir"] = None if args.models is None else str(args.models)
+    report["scenario"] = args.scenario
+    report["settings"] = args.settings
     args.json.write_text(json.dumps(report, indent=2))
     for key in (
         "hog_accuracy",

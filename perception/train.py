@@ -3,11 +3,23 @@
 Usage::
 
     python -m perception.train [--seed 0] [--scenes 300] [--views 20] [--out perception/models]
+                               [--scenario hard] [--set NAME=VALUE ...]
 
-Renders the training set (scene seeds ``TRAIN_SCENE_BASE + i``), trains one linear SVM on
-HOG and one on the H-S histogram, calibrates them, reports accuracy on held-out scenes
-(seeds ``VALIDATION_SCENE_BASE + i``, never used for training), and writes ``hog.npz`` and
-``hs.npz``. The same seed and sizes give the same files.
+Renders the training set (scene seeds ``TRAIN_SCENE_BASE + i``) in the scene of
+``--scenario`` with the ``--set`` overrides (``envs.EnvConfig`` fields, as the env takes
+them; e.g. ``--set target_colour_rgb=0.1,0.3,0.85`` for a blue target car), trains one
+linear SVM on HOG and one on the H-S histogram, calibrates them, reports accuracy on
+held-out scenes (seeds ``VALIDATION_SCENE_BASE + i``, never used for training), and writes
+``hog.npz`` and ``hs.npz``. The same seed, sizes and settings give the same files.
+
+The models record their target (``perception.target.TargetSpec``: the target's colour,
+the image size, and these arguments as JSON in ``trained_with``), and the H-S histograms
+and the proposals are centred on the target's hue (``perception.features``). Models for a
+target or image size other than the default's are refused in the shipped models'
+directory: ``--out`` names a directory of your own, which the env then takes as
+``model_dir`` (``agents.evaluate --model-dir``). The scene must have look-alikes of every
+kind (the calibration needs them): ``hard`` or ``lookalikes``, or another random-layout
+preset with ``--set`` counts.
 
 Each SVM learns what its feature can see: HOG separates the target's shape (the target, its
 same-shape twins and near twins) from other shapes; H-S separates the target's colour (the
@@ -35,6 +47,7 @@ import numpy as np
 
 from perception.classifier import calibrate, fit_kernel_svm, fit_linear_svm
 from perception.models import DEFAULT_MODEL_DIR
+from perception.target import TargetSpec
 from perception.threads import set_blas_threads
 
 TRAIN_SCENE_BASE = 10_000
@@ -52,13 +65,33 @@ CALIBRATION_KINDS = ("target", "shape_twin", "colour_twin", "near_twin")
 # 0.962 (evaluator), 0.953 -> 0.967 (validation), with the target's own accuracy up too.
 MARGIN_CAP = 1.0
 VALIDATION_SCENE_BASE = 50_000
+# The arguments recorded in the models' ``trained_with`` (with the scenario and settings).
+TRAINED_WITH = ("seed", "scenes", "views", "validation_scenes", "C", "landmarks")
 # Evaluation scenes (perception.evaluate, agents.evaluate defaults) start at 900_000.
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    from envs.config import parse_settings
+    from envs.scenarios import SCENARIOS, make_config
+
     parser = argparse.ArgumentParser(
         prog="python -m perception.train",
-        description="Train the HOG and H-S SVMs on rendered crops.",
+        description="Train the HOG and H-S SVMs on rendered crops of a scene.",
+    )
+    parser.add_argument(
+        "--scenario",
+        default="hard",
+        choices=SCENARIOS,
+        help="the preset whose scenes are rendered (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an envs.EnvConfig field of the scenes, e.g. target_colour_rgb=0.1,0.3,0.85 "
+        "(VALUE read as JSON; comma-separated numbers: a tuple); repeatable",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of views, lights and folds")
     parser.add_argument("--scenes", type=int, default=300, help="training scenes (>= 2)")
@@ -84,6 +117,46 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         parser.error(f"--seed must be >= 0, got {args.seed}")
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out must be a directory, got the file {str(args.out)!r}")
+    try:
+        args.settings = parse_settings(args.set, "--set")
+        cfg = make_config(args.scenario, **args.settings)
+    except ValueError as exc:
+        parser.error(str(exc))
+    twins = {k: getattr(cfg, k) for k in ("num_shape_twins", "num_colour_twins", "num_near_twins")}
+    if cfg.layout != "random" or min(twins.values()) < 1:
+        parser.error(
+            f"--scenario {args.scenario} has no random scenes with look-alikes of every kind "
+            f"(layout {cfg.layout!r}, {twins}); perception is trained against them: use "
+            "--scenario hard (or lookalikes), with --set for the target"
+        )
+    if cfg.target_choices:
+        parser.error(
+            "--set target_choices: models are trained for one target; train each colour "
+            "with --set target_colour_rgb=R,G,B and its own --out"
+        )
+    args.target = TargetSpec(
+        cfg.target_colour_rgb,
+        (cfg.image_width, cfg.image_height),
+        json.dumps(
+            {
+                "scenario": args.scenario,
+                "settings": args.settings,
+                **{k: getattr(args, k) for k in TRAINED_WITH},
+            },
+            sort_keys=True,
+        ),
+    )
+    default = TargetSpec()
+    if args.target.differences(default.rgb, default.image_size) and (
+        args.out.resolve() == DEFAULT_MODEL_DIR.resolve()
+    ):
+        parser.error(
+            f"--out {str(args.out)!r} is the shipped models' directory, which holds the "
+            f"default target's models (target_colour_rgb={default.rgb}, "
+            f"{default.image_size[0]} x {default.image_size[1]} images); write the models of "
+            f"target_colour_rgb={args.target.rgb} on {args.target.image_size[0]} x "
+            f"{args.target.image_size[1]} images to a directory of your own: --out DIR"
+        )
     return args
 
 
@@ -95,15 +168,22 @@ def main(argv: list[str] | None = None) -> dict:
     # model files would depend on the machine's core count (1e-6 apart), not on the seed.
     set_blas_threads(1)
     t0 = time.perf_counter()
+    scene = {"scenario": args.scenario, "settings": args.settings}
     n_fit = min(args.scenes - 1, max(1, int(round(args.scenes * FIT_FRACTION))))
-    fit = render_crops([TRAIN_SCENE_BASE + i for i in range(n_fit)], args.views, seed=args.seed)
+    fit = render_crops(
+        [TRAIN_SCENE_BASE + i for i in range(n_fit)], args.views, seed=args.seed, **scene
+    )
     cal = render_crops(
-        [TRAIN_SCENE_BASE + i for i in range(n_fit, args.scenes)], args.views, seed=args.seed + 1
+        [TRAIN_SCENE_BASE + i for i in range(n_fit, args.scenes)],
+        args.views,
+        seed=args.seed + 1,
+        **scene,
     )
     val = render_crops(
         [VALIDATION_SCENE_BASE + i for i in range(args.validation_scenes)],
         args.views,
         seed=args.seed + 2,
+        **scene,
     )
     t_render = time.perf_counter() - t0
     print(
@@ -123,9 +203,15 @@ def main(argv: list[str] | None = None) -> dict:
         C=args.C,
         feature="hog",
         n_landmarks=args.landmarks,
+        target=args.target,
     )
     hs = fit_linear_svm(
-        fit.hs, np.isin(fit.kind, target_coloured), seed=args.seed, C=args.C * 20, feature="hs"
+        fit.hs,
+        np.isin(fit.kind, target_coloured),
+        seed=args.seed,
+        C=args.C * 20,
+        feature="hs",
+        target=args.target,
     )
     # Calibrate on the population the fused vote must tell apart: the target and its
     # look-alikes. Easy negatives (occluders, robots, background) would make the target's
@@ -144,6 +230,9 @@ def main(argv: list[str] | None = None) -> dict:
     d_hog, d_hs = hog.score(val.hog), hs.score(val.hs)
     truth = val.label == 1
     report = {
+        "target_colour_rgb": list(args.target.rgb),
+        "image_size": list(args.target.image_size),
+        "out": str(args.out),
         "fit_crops": len(fit),
         "calibration_crops": len(cal),
         "validation_crops": len(val),
@@ -152,6 +241,7 @@ def main(argv: list[str] | None = None) -> dict:
         "fused_accuracy": float(np.mean((d_hog + d_hs >= 0) == truth)),
         "render_s": t_render,
         "train_s": t_train,
+        "wall_s": time.perf_counter() - t0,
         "per_kind": {},
     }
     for k, name in enumerate(KINDS):
