@@ -4,8 +4,8 @@ Usage::
 
     python -m agents.evaluate --policy heuristic --scenario hard --episodes 5 --seed 0 \\
         --json runs/eval.json [--fusion adaptive] [--max-cycles N] [--trace trace.json] \\
-        [--plots DIR] [--video episode.mp4] [--model-dir DIR] [--no-paint-floor] \\
-        [--workers N [--address HOST:PORT]] [--no-progress]
+        [--plots DIR] [--video episode.mp4] [--model-dir DIR] [--set NAME=VALUE ...] \\
+        [--no-paint-floor] [--workers N [--address HOST:PORT]] [--no-progress]
 
 Episode ``k`` (from 0) resets the env with seed ``seed + k`` and the policy with the same
 seed. The metrics (``agents.metrics``) use the infos of every ``env.step`` (the state
@@ -21,6 +21,12 @@ and policy from before painting became the default). A learned policy is evaluat
 env asked for here, as its training ``reward_mode`` and ``max_cycles`` are not applied
 either: ``--policy pretrained``, trained on the rendered floor (its ``policy_meta.json`` has
 no ``paint_floor``), runs on the painted floor unless ``--no-paint-floor`` is given.
+
+``--set NAME=VALUE`` (repeatable) sets an ``envs.EnvConfig`` field of the env, e.g.
+``--set target_colour_rgb=0.1,0.3,0.85`` for a blue target car, with ``--model-dir`` the
+perception models trained for it (``python -m perception.train``; the env refuses models
+of another target, naming the command). Fields with a flag of their own (``--fusion``,
+``--max-cycles``, ``--model-dir``, ``--paint-floor``) are not ``--set``.
 
 ``--workers N`` runs the episodes as Ray tasks (``agents.cluster.evaluate``; the ``ray``
 extra): on a local instance of N CPUs, or on the cluster of ``--address``. The rows and
@@ -58,7 +64,15 @@ from agents.metrics import METRIC_KEYS
 from agents.registry import parse_options, policy_names
 from agents.runner import EvaluationRun, check_arguments, evaluate, write_json
 from agents.trace import FEATURE_NAMES, TraceRecorder
-from envs.config import FUSION_MODES
+from envs.config import FUSION_MODES, parse_settings
+
+FLAGGED_FIELDS = {
+    "fusion_mode": "--fusion",
+    "max_cycles": "--max-cycles",
+    "model_dir": "--model-dir",
+    "paint_floor": "--paint-floor",
+}
+"""``EnvConfig`` fields with a flag of their own (``--set`` refuses them)."""
 
 
 # ---------------------------------------------------------------------------- output
@@ -164,7 +178,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--model-dir",
         default=None,
-        help="perception models directory (default: the shipped models)",
+        help="perception models directory (default: the shipped models, for the default red "
+        "target); they must be trained for the env's target colour (perception.train)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an envs.EnvConfig field of the env, e.g. target_colour_rgb=0.1,0.3,0.85 (VALUE "
+        "read as JSON; comma-separated numbers: a tuple); repeatable",
     )
     parser.add_argument(
         "--policy-option",
@@ -236,7 +260,14 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         _check_output_dir(parser, "--plots", args.plots)
     if args.model_dir is not None and not Path(args.model_dir).is_dir():
         parser.error(f"--model-dir {args.model_dir!r} is not a directory")
-    overrides: dict[str, Any] = {"paint_floor": args.paint_floor}
+    try:
+        settings = parse_settings(args.set, "--set")
+    except ValueError as exc:
+        parser.error(str(exc))
+    for name, flag in FLAGGED_FIELDS.items():
+        if name in settings:
+            parser.error(f"--set {name}: use {flag} (a flag of its own)")
+    overrides: dict[str, Any] = {**settings, "paint_floor": args.paint_floor}
     if args.model_dir is not None:
         overrides["model_dir"] = args.model_dir
     try:

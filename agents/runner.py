@@ -236,10 +236,21 @@ class EvaluationRun:
             "seed": self.seed,
             "max_cycles": self.config.max_cycles,
             "paint_floor": self.config.paint_floor,
+            **self._target_fields(),
             **summarise(totals),
             "per_episode": rows,
         }
         return self.result
+
+    def _target_fields(self) -> dict[str, Any]:
+        """The env's target and perception models, where they are not the defaults."""
+        c, default = self.config, envs.EnvConfig()
+        fields = {
+            "target_colour_rgb": list(c.target_colour_rgb),
+            "model_dir": c.model_dir,
+            "target_choices": [[list(rgb), d] for rgb, d in c.target_choices],
+        }
+        return {k: v for k, v in fields.items() if getattr(c, k) != getattr(default, k)}
 
     def _run_episode(
         self, seed: int, *, record: bool, video: Path | None, bar: tqdm

@@ -7,7 +7,7 @@ Usage::
         [--reward-mode confidence|visibility|contribution] [--normalize none|obs|obs+reward] \\
         [--eval-every 10000] [--eval-episodes 3] [--checkpoint-every 50000] \\
         [--tensorboard [DIR]] [--resume PATH.zip] [--max-cycles N] [--no-paint-floor] \\
-        [--no-progress] \\
+        [--model-dir DIR] [--set NAME=VALUE ...] [--no-progress] \\
         [--prior none|heuristic] [--residual-scale 0.5] [--prior-option NAME=VALUE ...] \\
         [--init random|heuristic] [--bc-episodes 12] [--learning-rate LR] [--n-workers W] \\
         [--buffer-size N] [--learning-starts N] [--gradient-steps N]   # (SAC only)
@@ -26,6 +26,13 @@ floor is painted into the camera frames (``EnvConfig.paint_floor``, the env's de
 1.5x the env's steps/s); ``--no-paint-floor`` trains on TinyRenderer's exact frames, the
 floor of every run from before painting was the default. Either is recorded in
 ``policy_meta.json``'s and ``config.json``'s ``env_overrides`` (``paint_floor``).
+
+``--model-dir DIR`` gives the training env and its evaluations the perception models of
+``DIR`` (trained with ``python -m perception.train`` for the target of ``--set
+target_colour_rgb=R,G,B``); ``--set target_choices=...`` draws the target per episode
+(``envs.EnvConfig.target_choices``, appearance randomisation). Both are recorded in
+``policy_meta.json``'s ``env_overrides``; the models are loaded and checked against the
+target before training starts, and a ``--resume`` needs the checkpoint's ``--model-dir``.
 
 Algorithms (``--algo``, default ``ppo``), in both modes, with ``--prior heuristic`` too (the
 residual is applied on the env side); ``--init heuristic`` is PPO's only.

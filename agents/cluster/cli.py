@@ -109,6 +109,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="passes over each batch (default: %(default)s)",
     )
     p.add_argument(
+        "--model-dir",
+        default=None,
+        help="perception models directory (as the SB3 path's; on a cluster, on every node)",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],

@@ -55,6 +55,7 @@ from agents.training.callbacks import EvalLog, Evaluator
 from agents.training.config import EVAL_SEED_BASE, FLAGGED_ENV_FIELDS, PPO_HYPERPARAMETERS
 from common.checks import check_choice, check_number
 from envs.config import REWARD_MODES
+from envs.targets import TargetModels
 
 RESTART_TIMEOUT_S = 300.0
 """How long a run waits for a dead env runner to be restarted before it stops."""
@@ -95,6 +96,7 @@ class RllibTrainConfig:
     train_batch_size: int = 4_000
     minibatch_size: int = 128
     num_epochs: int = PPO_HYPERPARAMETERS["n_epochs"]
+    model_dir: str | None = None
     env_settings: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
@@ -128,9 +130,13 @@ class RllibTrainConfig:
                 raise ValueError(f"--set {name}: use {flag} (a flag of its own)")
         object.__setattr__(self, "env_settings", MappingProxyType(settings))
         try:
-            envs.make_config(self.scenario, **self.env_overrides())
+            env_config = envs.make_config(self.scenario, **self.env_overrides())
         except ValueError as exc:
             raise ValueError(f"bad env settings: {exc}") from None
+        try:  # (here; on a cluster the directory must be on every node as well)
+            TargetModels(env_config)
+        except (ValueError, FileNotFoundError) as exc:
+            raise ValueError(f"--model-dir / --set: {exc}") from None
         if self.resume is not None:
             self._check_resume()
 
@@ -158,6 +164,8 @@ class RllibTrainConfig:
         out: dict[str, Any] = {"reward_mode": self.reward_mode, "paint_floor": self.paint_floor}
         if self.max_cycles is not None:
             out["max_cycles"] = self.max_cycles
+        if self.model_dir is not None:
+            out["model_dir"] = self.model_dir
         out.update(self.env_settings)
         return out
 

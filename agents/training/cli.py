@@ -220,6 +220,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--prior heuristic); repeatable",
     )
     parser.add_argument(
+        "--model-dir",
+        default=None,
+        help="perception models directory for the training env and its evaluations "
+        "(default: the shipped models, for the default red target); recorded in "
+        "policy_meta.json",
+    )
+    parser.add_argument(
         "--set",
         dest="set",
         action="append",

@@ -26,6 +26,7 @@ from agents import learned
 from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior, check_prior_options
 from common.checks import check_choice, check_number
 from envs.config import REWARD_MODES
+from envs.targets import TargetModels
 
 MODES = learned.MODES
 ALGOS = tuple(name.lower() for name in learned.ALGORITHMS)
@@ -100,7 +101,7 @@ def streams_per_copy(mode: str) -> int:
 
 
 #: EnvConfig fields that have a training flag of their own (``--set`` may not give them).
-FLAGGED_ENV_FIELDS = ("reward_mode", "max_cycles", "paint_floor")
+FLAGGED_ENV_FIELDS = ("reward_mode", "max_cycles", "paint_floor", "model_dir")
 
 
 def flag(name: str) -> str:
@@ -162,6 +163,7 @@ class TrainConfig:
     buffer_size: int | None = None
     learning_starts: int | None = None
     gradient_steps: int | None = None
+    model_dir: str | None = None
     prior_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
     env_settings: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
@@ -188,9 +190,13 @@ class TrainConfig:
         self._check_tensorboard()
         self._check_env_settings()
         try:
-            envs.make_config(self.scenario, **self.env_overrides())  # checks paint_floor too
+            env_config = envs.make_config(self.scenario, **self.env_overrides())  # (the floor too)
         except ValueError as exc:
             raise ValueError(f"bad env settings: {exc}") from None
+        try:  # the perception models of the env's target(s), as the env will check them
+            TargetModels(env_config)
+        except (ValueError, FileNotFoundError) as exc:
+            raise ValueError(f"--model-dir / --set: {exc}") from None
         self._check_paths()
         self._check_training_options()
 
@@ -351,6 +357,11 @@ class TrainConfig:
                 f"--resume {resume!r} was trained on {trained}, but paint_floor is "
                 f"{json.dumps(self.paint_floor)}; pass {floor_flag(painted)} to resume it"
             )
+        if meta["env_overrides"].get("model_dir") != self.model_dir:
+            raise ValueError(
+                f"--resume {resume!r} was trained with --model-dir "
+                f"{meta['env_overrides'].get('model_dir')}, but it is {self.model_dir}"
+            )
         recorded = {k: v for k, v in meta["env_overrides"].items() if k not in FLAGGED_ENV_FIELDS}
         asked = json.loads(json.dumps(dict(self.env_settings)))  # (tuples as JSON lists)
         if asked != recorded:
@@ -389,6 +400,8 @@ class TrainConfig:
         # Always recorded, so a saved policy says which floor it was trained with (the
         # env's default changed; EnvConfig checks the value).
         out["paint_floor"] = self.paint_floor
+        if self.model_dir is not None:
+            out["model_dir"] = self.model_dir
         out.update(self.env_settings)
         return out
 

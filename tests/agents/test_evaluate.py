@@ -263,3 +263,45 @@ def test_a_learned_policy_runs_on_the_floor_asked_for_not_its_training_one():
             assert run.config.paint_floor is painted and run.env.world.floor.enabled is painted
         finally:
             run.env.close()
+
+
+# ------------------------------------------------------------------ target and models
+BLUE = (0.1, 0.3, 0.85)
+SHORT = ["--policy", "heuristic", "--scenario", "clear", "--max-cycles", "2", "--no-progress"]
+
+
+def test_a_target_colour_and_its_models_reach_the_env_and_the_json(tmp_path, monkeypatch):
+    from tests.envs.helpers import relabelled_models
+
+    models = relabelled_models(tmp_path / "blue", BLUE)
+    targets = []
+    run_episode = EvaluationRun._run_episode
+
+    def spy(self, *args, **kwargs):
+        out = run_episode(self, *args, **kwargs)
+        targets.append((self.env.layout.target.rgb, self.env.sensed.measurements is not None))
+        return out
+
+    monkeypatch.setattr(EvaluationRun, "_run_episode", spy)
+    argv = [*SHORT, "--set", "target_colour_rgb=0.1,0.3,0.85", "--model-dir", models]
+    result = main([*argv, "--json", str(tmp_path / "m.json")])
+    assert targets == [(BLUE, True)]
+    assert result["target_colour_rgb"] == list(BLUE) and result["model_dir"] == models
+    plain = main([*SHORT, "--json", str(tmp_path / "plain.json")])
+    assert set(plain) == TOP_KEYS  # the defaults add nothing to the JSON
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (
+            ["--set", "target_colour_rgb=0.1,0.3,0.85"],
+            "python -m perception.train --scenario hard --set target_colour_rgb=0.1,0.3,0.85",
+        ),
+        (["--set", "fusion_mode=hog"], "--set fusion_mode: use --fusion (a flag of its own)"),
+        (["--set", "model_dir=x"], "--set model_dir: use --model-dir"),
+        (["--set", "colour=red"], "an EnvConfig field"),
+    ],
+)
+def test_a_target_without_its_models_and_flagged_fields_are_usage_errors(capsys, extra, message):
+    assert message in _usage_error(capsys, [*SHORT, *extra])

@@ -102,6 +102,19 @@ def test_env_settings_are_checked_and_flagged_fields_refused(tmp_path):
         c.env_settings["num_boxes"] = 3  # read-only
 
 
+def test_the_model_dir_reaches_the_env_overrides_and_is_checked(tmp_path):
+    from tests.envs.helpers import relabelled_models
+
+    blue = {"target_colour_rgb": (0.1, 0.3, 0.85)}
+    with pytest.raises(ValueError, match="--set model_dir: use --model-dir"):
+        RllibTrainConfig(timesteps=10, out=tmp_path, env_settings={"model_dir": "x"})
+    with pytest.raises(ValueError, match="--model-dir / --set: the shipped perception models"):
+        RllibTrainConfig(timesteps=10, out=tmp_path, env_settings=blue)
+    models = relabelled_models(tmp_path / "blue", blue["target_colour_rgb"])
+    c = RllibTrainConfig(timesteps=10, out=tmp_path, env_settings=blue, model_dir=models)
+    assert c.env_overrides()["model_dir"] == models and c.record()["model_dir"] == models
+
+
 def test_num_cpus_is_for_a_local_instance_only(tmp_path):
     with pytest.raises(ValueError, match="--num-cpus sizes a local instance"):
         RllibTrainConfig(timesteps=10, out=tmp_path, address="127.0.0.1:6379", num_cpus=2)

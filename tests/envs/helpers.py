@@ -33,4 +33,23 @@ def zero_actions(env):
     return {a: np.zeros(2, np.float32) for a in env.agents}
 
 
-__all__ = ["envs", "rollout", "same", "zero_actions"]
+def relabelled_models(directory, rgb, image_size=(128, 96)):
+    """A model directory of the shipped models relabelled as trained for a target of colour
+    ``rgb`` (the H-S hue offset its own): for the mechanics of model checks, not accuracy.
+    Returns the directory as a string."""
+    import dataclasses
+
+    from perception.features import feature_parameters, hs_hue_offset
+    from perception.models import load_models
+    from perception.target import TargetSpec, hue_anchor
+
+    spec = TargetSpec(rgb, image_size, "relabelled for a test")
+    directory.mkdir(parents=True, exist_ok=True)
+    hog, hs = load_models()
+    dataclasses.replace(hog, target=spec).save(directory / "hog.npz")
+    params = feature_parameters("hs", hs_hue_offset(hue_anchor(rgb)))
+    dataclasses.replace(hs, target=spec, feature_params=params).save(directory / "hs.npz")
+    return str(directory)
+
+
+__all__ = ["envs", "relabelled_models", "rollout", "same", "zero_actions"]

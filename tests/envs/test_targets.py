@@ -3,7 +3,6 @@ it at construction, and the per-episode draw of ``target_choices``."""
 
 from __future__ import annotations
 
-import dataclasses
 import shlex
 import warnings
 
@@ -16,9 +15,9 @@ from envs.config import EnvConfig, parse_settings
 from envs.layout import SHAPE_TWIN_PALETTE, hue_distance_deg, random_layout, shape_twin_colours
 from envs.scenarios import paper_layout
 from envs.targets import check_models, suggested_model_dir, train_command
-from perception.features import feature_parameters, hs_hue_offset
 from perception.models import load_models
-from perception.target import DEFAULT_TARGET_RGB, TargetSpec, hue_anchor
+from perception.target import DEFAULT_TARGET_RGB
+from tests.envs.helpers import relabelled_models
 
 RED = DEFAULT_TARGET_RGB
 BLUE = (0.1, 0.3, 0.85)
@@ -125,17 +124,6 @@ def test_target_choices_are_validated_and_normalised():
 
 
 # --------------------------------------------------------------------- model checks
-def _relabelled(directory, rgb, image_size=(128, 96)):
-    """The shipped models relabelled as trained for ``rgb`` (the mechanics, not accuracy)."""
-    spec = TargetSpec(rgb, image_size, "test")
-    directory.mkdir(parents=True, exist_ok=True)
-    hog, hs = load_models()
-    dataclasses.replace(hog, target=spec).save(directory / "hog.npz")
-    params = feature_parameters("hs", hs_hue_offset(hue_anchor(rgb)))
-    dataclasses.replace(hs, target=spec, feature_params=params).save(directory / "hs.npz")
-    return str(directory)
-
-
 def test_a_blue_target_with_the_red_models_is_refused_naming_both_and_the_command():
     with pytest.raises(ValueError) as err:
         envs.parallel_env("hard", target_colour_rgb=BLUE)
@@ -172,7 +160,7 @@ def test_the_override_warns_and_builds_the_env():
 
 
 def test_models_trained_for_the_target_are_taken(tmp_path):
-    blue_dir = _relabelled(tmp_path / "blue", BLUE)
+    blue_dir = relabelled_models(tmp_path / "blue", BLUE)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         env = envs.parallel_env("clear", target_colour_rgb=BLUE, model_dir=blue_dir, max_cycles=2)
@@ -193,7 +181,7 @@ def _placed(layout):
 
 
 def test_target_choices_draw_the_colour_and_its_models_per_episode(tmp_path):
-    blue_dir = _relabelled(tmp_path / "blue", BLUE)
+    blue_dir = relabelled_models(tmp_path / "blue", BLUE)
     choices = ((RED, None), (BLUE, blue_dir))
     env = envs.parallel_env("hard", target_choices=choices, max_cycles=2)
     drawn = []

@@ -11,7 +11,7 @@ import envs
 from perception import evaluate, train
 from perception.classifier import LinearScoreModel
 from perception.models import DEFAULT_MODEL_DIR
-from perception.target import TargetSpec
+from tests.envs.helpers import relabelled_models
 
 BLUE = (0.1, 0.3, 0.85)
 BLUE_SET = ["--set", "target_colour_rgb=0.1,0.3,0.85"]
@@ -75,22 +75,8 @@ def test_models_trained_for_a_blue_target_record_it_and_the_env_takes_them(tmp_p
         assert (again / name).read_bytes() == (out / name).read_bytes()
 
 
-def _blue_dir(tmp_path):
-    import dataclasses
-
-    from perception.features import feature_parameters
-    from perception.models import load_models
-
-    spec = TargetSpec(BLUE)
-    hog, hs = load_models()
-    dataclasses.replace(hog, target=spec).save(tmp_path / "hog.npz")
-    params = feature_parameters("hs", 74)
-    dataclasses.replace(hs, target=spec, feature_params=params).save(tmp_path / "hs.npz")
-    return str(tmp_path)
-
-
 def test_evaluate_checks_the_models_against_its_scenes(tmp_path, capsys):
-    blue = _blue_dir(tmp_path)
+    blue = relabelled_models(tmp_path / "blue", BLUE)
     json_path = str(tmp_path / "p.json")
     args = evaluate.parse_args(["--json", json_path, "--model-dir", blue, *BLUE_SET])
     assert args.loaded[1].target.rgb == BLUE and args.config.target_colour_rgb == BLUE

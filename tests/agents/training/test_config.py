@@ -19,6 +19,7 @@ from agents.training.config import (
     TrainConfig,
     rollout_size,
 )
+from tests.envs.helpers import relabelled_models
 
 
 def test_rollout_size_matches_hand_computed_values():
@@ -297,10 +298,11 @@ def test_the_parser_defaults_are_the_config_defaults(tmp_path):
 # ------------------------------------------------------------------ env settings
 def test_set_pairs_reach_the_env_overrides_and_the_record(tmp_path):
     argv = ["--timesteps", "10", "--out", str(tmp_path), "--set", "collision_penalty=0.3"]
-    config = config_from_namespace(
-        build_parser().parse_args([*argv, "--set", "target_colour_rgb=0.1,0.3,0.85"])
-    )
+    blue = ["--set", "target_colour_rgb=0.1,0.3,0.85"]
+    models = relabelled_models(tmp_path / "blue", (0.1, 0.3, 0.85))
+    config = config_from_namespace(build_parser().parse_args([*argv, *blue, "--model-dir", models]))
     overrides = config.env_overrides()
+    assert overrides["model_dir"] == models  # (recorded in policy_meta.json: env_overrides)
     assert overrides["collision_penalty"] == 0.3
     assert overrides["target_colour_rgb"] == (0.1, 0.3, 0.85)
     cfg = envs.make_config("hard", **overrides)
@@ -313,9 +315,31 @@ def test_set_pairs_reach_the_env_overrides_and_the_record(tmp_path):
         config.env_settings["num_boxes"] = 3  # read-only
 
 
+def test_the_models_are_checked_against_the_target_before_training(tmp_path):
+    out = tmp_path / "run"
+    blue = {"target_colour_rgb": (0.1, 0.3, 0.85)}
+    with pytest.raises(ValueError, match=r"^--model-dir / --set: the shipped perception") as err:
+        TrainConfig(10, out=out, env_settings=blue)  # the red models for a blue car
+    assert "python -m perception.train --scenario hard --set target_colour_rgb=0.1,0.3,0.85" in (
+        str(err.value)
+    )
+    with pytest.raises(ValueError, match="model file not found"):
+        TrainConfig(10, out=out, model_dir=str(tmp_path / "none"))
+    models = relabelled_models(tmp_path / "blue", (0.1, 0.3, 0.85))
+    assert TrainConfig(10, out=out, env_settings=blue, model_dir=models).model_dir == models
+    # a resumed run needs the checkpoint's models
+    ckpt = _checkpoint(tmp_path / "c", paint_floor=True, model_dir=models, **blue)
+    assert TrainConfig(10, out=out, resume=ckpt, model_dir=models, env_settings=blue).resume
+    mismatch = {**blue, "allow_model_mismatch": True}  # (past the model check, to the resume's)
+    with pytest.raises(ValueError, match=f"trained with --model-dir {models}, but it is None"):
+        with pytest.warns(UserWarning, match="allow_model_mismatch=True"):
+            TrainConfig(10, out=out, resume=ckpt, env_settings=mismatch)
+
+
 @pytest.mark.parametrize(
     ("pair", "message"),
     [
+        ("model_dir=x", "--set model_dir: use --model-dir (a flag of its own)"),
         ("reward_mode=visibility", "--set reward_mode: use --reward-mode (a flag of its own)"),
         ("paint_floor=false", "--set paint_floor: use --paint-floor (a flag of its own)"),
         ("collision_penalty=-3", "collision_penalty must be a number in [0.0, 100.0], got -3"),
