@@ -28,9 +28,11 @@ from perception.target import DEFAULT_IMAGE_SIZE, DEFAULT_TARGET_RGB
 
 Models = tuple[LinearScoreModel, LinearScoreModel]
 
-TRAIN_SIZES = ("--scenes", "80", "--views", "16")
-"""The training set sizes of the suggested ``perception.train`` command: minutes on two
-cores, and the figures of docs/TARGETS.md (the shipped models used 300 scenes, 20 views)."""
+TRAIN_SIZES = ("--scenes", "150", "--views", "20", "--landmarks", "150")
+"""The training set sizes of the suggested ``perception.train`` command: about a minute and
+a half on one core, the recipe of the shipped target models (docs/TARGETS.md; the default
+red models used 300 scenes, 20 views and 300 landmarks, about 2.5 minutes and files twice
+the size)."""
 TRAIN_SCENARIO = "hard"
 """The scene perception is trained in: the shipped models' (every look-alike kind)."""
 

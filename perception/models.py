@@ -9,6 +9,10 @@ from perception.classifier import LinearScoreModel
 from perception.features import HOG_DIM, HS_DIM
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parent / "models"
+TARGET_MODEL_DIR = DEFAULT_MODEL_DIR / "targets"
+"""Shipped models for other target colours, a directory each (``blue``, ``green``,
+``magenta``: docs/TARGETS.md); pass one as ``model_dir`` with its ``target_colour_rgb``
+(recorded in its files)."""
 
 
 @functools.lru_cache(maxsize=8)

@@ -3,6 +3,7 @@ it at construction, and the per-episode draw of ``target_choices``."""
 
 from __future__ import annotations
 
+import json
 import shlex
 import warnings
 
@@ -214,3 +215,30 @@ def test_without_choices_the_generator_draws_only_the_layout():
     expected = random_layout(envs.make_config("hard", max_cycles=2), seeding.np_random(11)[0], 3)
     assert _placed(env.layout) == _placed(expected)
     env.close()
+
+
+SHIPPED_TARGETS = {"blue": BLUE, "green": (0.1, 0.7, 0.25), "magenta": (0.9, 0.1, 0.6)}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_TARGETS))
+def test_the_shipped_target_models_are_small_and_for_their_colour(name):
+    from perception.models import TARGET_MODEL_DIR
+
+    directory = TARGET_MODEL_DIR / name
+    assert all((directory / f).stat().st_size < 1_000_000 for f in ("hog.npz", "hs.npz"))
+    hog, hs = load_models(directory)
+    rgb = SHIPPED_TARGETS[name]
+    assert hog.target.rgb == hs.target.rgb == rgb and hs.target.image_size == (128, 96)
+    recorded = json.loads(hs.target.trained_with)
+    assert recorded["settings"] == {"target_colour_rgb": list(rgb)}
+    assert (recorded["scenes"], recorded["views"], recorded["landmarks"]) == (150, 20, 150)
+    # the env takes them for that colour, and only for it
+    envs.parallel_env("clear", target_colour_rgb=rgb, model_dir=str(directory)).close()
+    with pytest.raises(ValueError, match="were trained for"):
+        envs.parallel_env("clear", model_dir=str(directory))
+
+
+def test_the_shipped_target_directories_are_those_listed():
+    from perception.models import TARGET_MODEL_DIR
+
+    assert sorted(p.name for p in TARGET_MODEL_DIR.iterdir()) == sorted(SHIPPED_TARGETS)
