@@ -18,7 +18,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-COMMAND_PAGES = (README, ROOT / "docs" / "TRAINING.md", ROOT / "docs" / "SCALE_OUT.md")
+COMMAND_PAGES = (
+    README,
+    ROOT / "docs" / "TRAINING.md",
+    ROOT / "docs" / "SCALE_OUT.md",
+    ROOT / "docs" / "TARGETS.md",
+)
 """The pages whose python commands are checked against the programs' --help."""
 BLOCK_TIMEOUT_S = 120
 HELP_TIMEOUT_S = 120
