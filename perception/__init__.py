@@ -3,6 +3,8 @@
 Everything here takes RGB ``uint8`` images ``(H, W, 3)`` and boxes ``(x, y, w, h)`` in px and
 returns numpy arrays or small frozen records; nothing imports the simulator.
 
+- ``target``: ``TargetSpec``, what models are trained for (the target's colour and hue
+  anchor, the image size), recorded in every model file.
 - ``features``: HOG (``hog_features``) and Hue-Saturation histograms (``hs_histograms``) of
   candidate boxes, or both at once (``extract_features``).
 - ``classifier``: ``train_linear_svm`` -> ``LinearScoreModel``, whose ``score`` is the
@@ -32,6 +34,7 @@ from perception.features import (
     feature_parameters,
     hog_features,
     hs_histograms,
+    hs_hue_offset,
 )
 from perception.freespace import FreeSpace, FreeSpaceConfig
 from perception.kcf import (
@@ -53,8 +56,10 @@ from perception.metrics import (
     success_auc,
     success_curve,
 )
+from perception.target import DEFAULT_TARGET_RGB, TargetSpec, hue_anchor, target_hue
 
 __all__ = [
+    "DEFAULT_TARGET_RGB",
     "HOG_BLOCK_SIZE",
     "HOG_BLOCK_STRIDE",
     "HOG_CELL_SIZE",
@@ -77,6 +82,7 @@ __all__ = [
     "KCFConfig",
     "KCFTracker",
     "LinearScoreModel",
+    "TargetSpec",
     "box_iou",
     "centre_error",
     "extract_features",
@@ -85,10 +91,13 @@ __all__ = [
     "gaussian_target",
     "hog_features",
     "hs_histograms",
+    "hs_hue_offset",
+    "hue_anchor",
     "kernel_ridge_response",
     "kernel_ridge_train",
     "precision_at",
     "success_auc",
     "success_curve",
+    "target_hue",
     "train_linear_svm",
 ]
