@@ -342,6 +342,11 @@ class TrainConfig:
                     f"--resume {resume!r} was trained with {flag(name)} {value}, but "
                     f"{flag(name)} is {getattr(self, name)}"
                 )
+        if meta["env_overrides"].get("model_dir") != self.model_dir:
+            raise ValueError(
+                f"--resume {resume!r} was trained with --model-dir "
+                f"{meta['env_overrides'].get('model_dir')}, but it is {self.model_dir}"
+            )
         painted = meta["env_overrides"]["paint_floor"]
         if not isinstance(painted, bool):
             raise ValueError(
@@ -356,11 +361,6 @@ class TrainConfig:
             raise ValueError(
                 f"--resume {resume!r} was trained on {trained}, but paint_floor is "
                 f"{json.dumps(self.paint_floor)}; pass {floor_flag(painted)} to resume it"
-            )
-        if meta["env_overrides"].get("model_dir") != self.model_dir:
-            raise ValueError(
-                f"--resume {resume!r} was trained with --model-dir "
-                f"{meta['env_overrides'].get('model_dir')}, but it is {self.model_dir}"
             )
         recorded = {k: v for k, v in meta["env_overrides"].items() if k not in FLAGGED_ENV_FIELDS}
         asked = json.loads(json.dumps(dict(self.env_settings)))  # (tuples as JSON lists)
