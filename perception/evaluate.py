@@ -318,7 +318,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.seed < 0:
         parser.error(f"--seed must be >= 0, got {args.seed}")
     if args.models is not None and not args.models.is_dir():
-        parser.error(f"--model-dir must be an existing model directory, got {str(args.models)!r}")
+        parser.error(
+            f"--model-dir (--models) must be an existing model directory, got {str(args.models)!r}"
+        )
     try:
         args.settings = parse_settings(args.set, "--set")
         args.config = make_config(args.scenario, **args.settings)
