@@ -333,7 +333,7 @@ def train(
     checkpoints = out / "checkpoints"
     checkpoints.mkdir(parents=True, exist_ok=True)
     overrides = c.env_overrides()
-    connect(c.address, c.num_cpus)
+    resources = connect(c.address, c.num_cpus)
     algo = algorithm_config(c).build_algo()
     try:
         t = 0
@@ -351,7 +351,7 @@ def train(
             "ppo": {**ppo_settings(c), "hidden": list(HIDDEN), "activation": "tanh"},
             "env_overrides": overrides,
             "eval_seed_base": EVAL_SEED_BASE,
-            "cluster_resources": connect(c.address, c.num_cpus),
+            "cluster_resources": resources,
             "versions": library_versions((*VERSIONED, "ray")),
         }
         (out / "config.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
