@@ -64,7 +64,7 @@ from agents.metrics import METRIC_KEYS
 from agents.registry import parse_options, policy_names
 from agents.runner import EvaluationRun, check_arguments, evaluate, write_json
 from agents.trace import FEATURE_NAMES, TraceRecorder
-from envs.config import FUSION_MODES, parse_settings
+from envs.config import FUSION_MODES, add_settings_flag, parse_settings
 
 FLAGGED_FIELDS = {
     "fusion_mode": "--fusion",
@@ -181,13 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="perception models directory (default: the shipped models, for the default red "
         "target); they must be trained for the env's target colour (perception.train)",
     )
-    parser.add_argument(
-        "--set",
-        dest="set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="an envs.EnvConfig field of the env, e.g. target_colour_rgb=0.1,0.3,0.85 (VALUE "
+    add_settings_flag(
+        parser,
+        "an envs.EnvConfig field of the env, e.g. target_colour_rgb=0.1,0.3,0.85 (VALUE "
         "read as JSON; comma-separated numbers: a tuple); repeatable",
     )
     parser.add_argument(

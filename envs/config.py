@@ -302,6 +302,14 @@ class EnvConfig:
         return self.num_shape_twins + self.num_colour_twins + self.num_near_twins
 
 
+def add_settings_flag(parser: Any, help: str) -> None:
+    """Add the repeatable ``--set NAME=VALUE`` flag (read with :func:`parse_settings`) to an
+    ``argparse`` parser; ``help`` says what the fields set."""
+    parser.add_argument(
+        "--set", dest="set", action="append", default=[], metavar="NAME=VALUE", help=help
+    )
+
+
 def parse_settings(pairs: Sequence[str], flag: str = "--set") -> dict[str, Any]:
     """Command-line ``NAME=VALUE`` pairs -> ``EnvConfig`` overrides.
 

@@ -266,7 +266,7 @@ def tracking_report(
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    from envs.config import EnvConfig, parse_settings
+    from envs.config import EnvConfig, add_settings_flag, parse_settings
     from envs.scenarios import SCENARIOS, make_config
 
     parser = argparse.ArgumentParser(
@@ -292,13 +292,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         choices=[s for s in SCENARIOS if s != "paper"],
         help="the scenes of the classifier and tracking reports (default: %(default)s)",
     )
-    parser.add_argument(
-        "--set",
-        dest="set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="an envs.EnvConfig field of every evaluated scene, e.g. "
+    add_settings_flag(
+        parser,
+        "an envs.EnvConfig field of every evaluated scene, e.g. "
         "target_colour_rgb=0.1,0.3,0.85 (as perception.train --set); repeatable",
     )
     parser.add_argument(

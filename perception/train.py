@@ -71,7 +71,7 @@ TRAINED_WITH = ("seed", "scenes", "views", "validation_scenes", "C", "landmarks"
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    from envs.config import parse_settings
+    from envs.config import add_settings_flag, parse_settings
     from envs.scenarios import SCENARIOS, make_config
 
     parser = argparse.ArgumentParser(
@@ -84,13 +84,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         choices=SCENARIOS,
         help="the preset whose scenes are rendered (default: %(default)s)",
     )
-    parser.add_argument(
-        "--set",
-        dest="set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="an envs.EnvConfig field of the scenes, e.g. target_colour_rgb=0.1,0.3,0.85 "
+    add_settings_flag(
+        parser,
+        "an envs.EnvConfig field of the scenes, e.g. target_colour_rgb=0.1,0.3,0.85 "
         "(VALUE read as JSON; comma-separated numbers: a tuple); repeatable",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of views, lights and folds")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import envs
 from agents.cluster.train import RllibTrainConfig, train
-from envs.config import REWARD_MODES, parse_settings
+from envs.config import REWARD_MODES, add_settings_flag, parse_settings
 
 
 # ------------------------------------------------------------------------------ CLI
@@ -113,13 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="perception models directory (as the SB3 path's; on a cluster, on every node)",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="an envs.EnvConfig field (as the SB3 path's --set); repeatable",
-    )
+    add_settings_flag(p, "an envs.EnvConfig field (as the SB3 path's --set); repeatable")
     return p
 
 

@@ -28,7 +28,7 @@ from agents.training.config import (
     TrainConfig,
 )
 from agents.training.loop import train
-from envs.config import REWARD_MODES, parse_settings
+from envs.config import REWARD_MODES, add_settings_flag, parse_settings
 
 _DEFAULTS = {f.name: f.default for f in fields(TrainConfig) if f.default is not MISSING}
 
@@ -226,13 +226,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(default: the shipped models, for the default red target); recorded in "
         "policy_meta.json",
     )
-    parser.add_argument(
-        "--set",
-        dest="set",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="an envs.EnvConfig field for the training env and its evaluations, e.g. "
+    add_settings_flag(
+        parser,
+        "an envs.EnvConfig field for the training env and its evaluations, e.g. "
         "collision_penalty=0.3 (reward shaping) or num_boxes=5 (VALUE read as JSON; "
         "comma-separated numbers: a tuple); recorded in policy_meta.json; repeatable",
     )
