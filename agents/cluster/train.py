@@ -41,19 +41,23 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from types import MappingProxyType
 from typing import Any
 
 import envs
 from agents import learned
 from agents.cluster import policy as rllib_policy
 from agents.cluster.connect import connect
-from agents.training.callbacks import EvalLog, Evaluator
-from agents.training.config import EVAL_SEED_BASE, FLAGGED_ENV_FIELDS, PPO_HYPERPARAMETERS
+from agents.training.callbacks import EvalLog, Evaluator, next_multiple
+from agents.training.config import EVAL_SEED_BASE, PPO_HYPERPARAMETERS
+from agents.training.env_settings import (
+    check_training_env,
+    flag,
+    read_only_settings,
+    training_env_overrides,
+)
 from agents.training.loop import VERSIONED, library_versions
 from common.checks import check_choice, check_number
 from envs.config import REWARD_MODES
-from envs.targets import TargetModels
 
 RESTART_TIMEOUT_S = 300.0
 """How long a run waits for a dead env runner to be restarted before it stops."""
@@ -63,7 +67,7 @@ HIDDEN = (64, 64)
 
 # ------------------------------------------------------------------------ config
 def _count(name: str, value: Any, low: int, high: float = math.inf) -> None:
-    check_number("--" + name.replace("_", "-"), value, low, high, integer=True, numpy_scalars=False)
+    check_number(flag(name), value, low, high, integer=True, numpy_scalars=False)
 
 
 @dataclass(frozen=True)
@@ -121,20 +125,8 @@ class RllibTrainConfig:
         _count("minibatch_size", self.minibatch_size, 1, 1_000_000)
         _count("train_batch_size", self.train_batch_size, self.minibatch_size, 10_000_000)
         _count("num_epochs", self.num_epochs, 1, 1000)
-        settings = dict(self.env_settings)
-        for name in FLAGGED_ENV_FIELDS:
-            if name in settings:
-                flag = "--" + name.replace("_", "-")
-                raise ValueError(f"--set {name}: use {flag} (a flag of its own)")
-        object.__setattr__(self, "env_settings", MappingProxyType(settings))
-        try:
-            env_config = envs.make_config(self.scenario, **self.env_overrides())
-        except ValueError as exc:
-            raise ValueError(f"bad env settings: {exc}") from None
-        try:  # (here; on a cluster the directory must be on every node as well)
-            TargetModels(env_config)
-        except (ValueError, FileNotFoundError) as exc:
-            raise ValueError(f"--model-dir / --set: {exc}") from None
+        object.__setattr__(self, "env_settings", read_only_settings(self.env_settings))
+        check_training_env(self.scenario, self.env_overrides())  # (on a cluster: every node)
         if self.resume is not None:
             self._check_resume()
 
@@ -158,14 +150,11 @@ class RllibTrainConfig:
             )
 
     def env_overrides(self) -> dict[str, Any]:
-        """The ``envs.EnvConfig`` overrides of training, its evaluations and the checkpoint."""
-        out: dict[str, Any] = {"reward_mode": self.reward_mode, "paint_floor": self.paint_floor}
-        if self.max_cycles is not None:
-            out["max_cycles"] = self.max_cycles
-        if self.model_dir is not None:
-            out["model_dir"] = self.model_dir
-        out.update(self.env_settings)
-        return out
+        """The ``envs.EnvConfig`` overrides of training, its evaluations and the checkpoint
+        (as the SB3 path's: ``agents.training.config.training_env_overrides``)."""
+        return training_env_overrides(
+            self.reward_mode, self.max_cycles, self.paint_floor, self.model_dir, self.env_settings
+        )
 
     def record(self) -> dict[str, Any]:
         """The options as plain JSON values (``config.json``'s ``args``)."""
@@ -363,10 +352,8 @@ def train(
 
         evaluator = Evaluator(policy, c.scenario, overrides, c.eval_episodes, log, verbose, start_t)
         evaluator(t)
-        next_eval = (t // c.eval_every + 1) * c.eval_every if c.eval_every else math.inf
-        next_ckpt = (
-            (t // c.checkpoint_every + 1) * c.checkpoint_every if c.checkpoint_every else math.inf
-        )
+        next_eval = next_multiple(t, c.eval_every)
+        next_ckpt = next_multiple(t, c.checkpoint_every)
         train_time = 0.0
         iterations = restarts = 0
         last_checkpoint: Path | None = None
@@ -394,16 +381,14 @@ def train(
             if t >= next_ckpt:
                 meta = rllib_policy.rllib_meta(c.scenario, overrides, t)
                 last_checkpoint = save_checkpoint(algo, checkpoints / f"step_{t:09d}", meta)
-                next_ckpt = (t // c.checkpoint_every + 1) * c.checkpoint_every
+                next_ckpt = next_multiple(t, c.checkpoint_every)
             if t >= next_eval:
                 evaluator(t)
-                next_eval = (t // c.eval_every + 1) * c.eval_every
+                next_eval = next_multiple(t, c.eval_every)
         evaluator(t)
-        final = save_checkpoint(
-            algo, out / "final", rllib_policy.rllib_meta(c.scenario, overrides, t)
-        )
-        run_meta = {**rllib_policy.rllib_meta(c.scenario, overrides, t), "checkpoint": final.name}
-        learned.write_policy_meta(out, run_meta)
+        meta = rllib_policy.rllib_meta(c.scenario, overrides, t)
+        final = save_checkpoint(algo, out / "final", meta)
+        learned.write_policy_meta(out, {**meta, "checkpoint": final.name})
     finally:
         algo.stop()
     trained = t - start_t

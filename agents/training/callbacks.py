@@ -237,8 +237,9 @@ def save_model(model: Any, path: Path) -> list[Path]:
     return written
 
 
-def _next_multiple(t: int, every: int) -> int:
-    return (t // every + 1) * every
+def next_multiple(t: int, every: int) -> float:
+    """The first multiple of ``every`` after ``t`` (``math.inf`` for ``every`` 0: never)."""
+    return (t // every + 1) * every if every else math.inf
 
 
 def make_periodic_callback(
@@ -267,10 +268,8 @@ def make_periodic_callback(
         def _on_training_start(self) -> None:
             self.last_buffer: Path | None = None
             t = self.model.num_timesteps
-            self.next_eval = _next_multiple(t, eval_every) if eval_every else math.inf
-            self.next_checkpoint = (
-                _next_multiple(t, checkpoint_every) if checkpoint_every else math.inf
-            )
+            self.next_eval = next_multiple(t, eval_every)
+            self.next_checkpoint = next_multiple(t, checkpoint_every)
 
         def _on_rollout_start(self) -> None:
             self.at_boundary()
@@ -284,10 +283,10 @@ def make_periodic_callback(
                     if self.last_buffer is not None:
                         self.last_buffer.unlink(missing_ok=True)
                     self.last_buffer = buffer
-                self.next_checkpoint = _next_multiple(t, checkpoint_every)
+                self.next_checkpoint = next_multiple(t, checkpoint_every)
             if t >= self.next_eval:
                 on_eval(t)
-                self.next_eval = _next_multiple(t, eval_every)
+                self.next_eval = next_multiple(t, eval_every)
 
         def _on_step(self) -> bool:
             return True
@@ -304,6 +303,7 @@ __all__ = [
     "evaluate_learned",
     "evaluate_policy",
     "make_periodic_callback",
+    "next_multiple",
     "save_model",
     "sb3_evaluator",
 ]

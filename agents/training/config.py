@@ -24,9 +24,16 @@ from typing import Any
 import envs
 from agents import learned
 from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior, check_prior_options
+from agents.training.env_settings import (
+    FLAGGED_ENV_FIELDS,
+    SHAPING_FIELDS,
+    check_training_env,
+    flag,
+    read_only_settings,
+    training_env_overrides,
+)
 from common.checks import check_choice, check_number
 from envs.config import REWARD_MODES
-from envs.targets import TargetModels
 
 MODES = learned.MODES
 ALGOS = tuple(name.lower() for name in learned.ALGORITHMS)
@@ -98,18 +105,6 @@ def rollout_size(timesteps: int, num_envs: int, n_steps: int | None = None) -> t
 def streams_per_copy(mode: str) -> int:
     """Sample streams per env copy: one per robot (shared) or one (central)."""
     return len(envs.AGENTS) if mode == "shared" else 1
-
-
-#: EnvConfig fields that have a training flag of their own (``--set`` may not give them).
-FLAGGED_ENV_FIELDS = ("reward_mode", "max_cycles", "paint_floor", "model_dir")
-#: Reward-shaping fields a resumed run may change (a curriculum's next stage).
-SHAPING_FIELDS = ("collision_penalty", "false_lock_penalty")
-
-
-def flag(name: str) -> str:
-    """The command-line flag of the :class:`TrainConfig` field ``name``."""
-    special = {"prior_options": "--prior-option", "env_settings": "--set"}
-    return special.get(name, "--" + name.replace("_", "-"))
 
 
 def _check_count(name: str, value: Any, low: int, high: float = math.inf) -> None:
@@ -190,27 +185,10 @@ class TrainConfig:
         if self.max_cycles is not None:  # (EnvConfig has the upper bound)
             _check_count("max_cycles", self.max_cycles, 1)
         self._check_tensorboard()
-        self._check_env_settings()
-        try:
-            env_config = envs.make_config(self.scenario, **self.env_overrides())  # (the floor too)
-        except ValueError as exc:
-            raise ValueError(f"bad env settings: {exc}") from None
-        try:  # the perception models of the env's target(s), as the env will check them
-            TargetModels(env_config)
-        except (ValueError, FileNotFoundError) as exc:
-            raise ValueError(f"--model-dir / --set: {exc}") from None
+        object.__setattr__(self, "env_settings", read_only_settings(self.env_settings))
+        check_training_env(self.scenario, self.env_overrides())
         self._check_paths()
         self._check_training_options()
-
-    def _check_env_settings(self) -> None:
-        settings = dict(self.env_settings)
-        for name in FLAGGED_ENV_FIELDS:
-            if name in settings:
-                raise ValueError(
-                    f"--set {name}: use {flag(name)} (a flag of its own), got --set "
-                    f"{name}={settings[name]!r}"
-                )
-        object.__setattr__(self, "env_settings", MappingProxyType(settings))  # read-only
 
     def _check_sac_settings(self) -> None:
         for name in SAC_FLAGS:
@@ -398,17 +376,11 @@ class TrainConfig:
 
     # ------------------------------------------------------------------ derived
     def env_overrides(self) -> dict[str, Any]:
-        """The ``envs.EnvConfig`` overrides that training (and the saved policy) use."""
-        out: dict[str, Any] = {"reward_mode": self.reward_mode}
-        if self.max_cycles is not None:
-            out["max_cycles"] = self.max_cycles
-        # Always recorded, so a saved policy says which floor it was trained with (the
-        # env's default changed; EnvConfig checks the value).
-        out["paint_floor"] = self.paint_floor
-        if self.model_dir is not None:
-            out["model_dir"] = self.model_dir
-        out.update(self.env_settings)
-        return out
+        """The ``envs.EnvConfig`` overrides that training (and the saved policy) use
+        (:func:`training_env_overrides`)."""
+        return training_env_overrides(
+            self.reward_mode, self.max_cycles, self.paint_floor, self.model_dir, self.env_settings
+        )
 
     @property
     def num_envs(self) -> int:
