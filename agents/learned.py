@@ -272,6 +272,24 @@ def resolve_policy_path(path_or_name: str | Path) -> Path:
     return path
 
 
+def check_env(env: Any, agents: Sequence[str]) -> None:
+    """Raise a ``ValueError`` unless the parallel ``env`` has the robots ``agents`` a learned
+    policy was trained for and this env's observation size (an object without
+    ``possible_agents`` is not checked)."""
+    found = getattr(env, "possible_agents", None)
+    if found is None:
+        return
+    if list(found) != list(agents):
+        raise ValueError(
+            f"the policy was trained for agents {list(agents)}, the env has {list(found)}"
+        )
+    shape = tuple(env.observation_space(agents[0]).shape)
+    if shape != (obs_table.SIZE,):
+        raise ValueError(
+            f"the policy expects observations of shape ({obs_table.SIZE},), the env gives {shape}"
+        )
+
+
 class LearnedPolicy:
     """A trained SB3 model applied to the three robots (see the module docstring).
 
@@ -330,17 +348,7 @@ class LearnedPolicy:
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size the policy was trained on."""
-        agents = getattr(env, "possible_agents", None)
-        if agents is not None and list(agents) != self.agents:
-            raise ValueError(
-                f"the policy was trained for agents {self.agents}, the env has {list(agents)}"
-            )
-        space = env.observation_space(self.agents[0]) if agents is not None else None
-        if space is not None and tuple(space.shape) != (obs_table.SIZE,):
-            raise ValueError(
-                f"the policy expects observations of shape ({obs_table.SIZE},), "
-                f"the env gives {tuple(space.shape)}"
-            )
+        check_env(env, self.agents)
         if self.prior is not None:
             self.prior.reset(env, seed=seed)
 
@@ -401,6 +409,7 @@ def load_learned_policy(path_or_name: str | Path) -> LearnedPolicy:
 
 
 __all__ = [
+    "check_env",
     "ALGORITHMS",
     "META_NAME",
     "MODES",

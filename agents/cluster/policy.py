@@ -163,15 +163,7 @@ class RllibPolicy:
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size of the policy."""
-        agents = list(getattr(env, "possible_agents", self.agents))
-        if agents != self.agents:
-            raise ValueError(f"the policy is for agents {self.agents}, the env has {agents}")
-        shape = tuple(env.observation_space(agents[0]).shape)
-        if shape != (obs_table.SIZE,):
-            raise ValueError(
-                f"the policy expects observations of shape ({obs_table.SIZE},), the env "
-                f"gives {shape}"
-            )
+        learned.check_env(env, self.agents)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """One float32 ``(speed, turn)`` in ``[-1, 1]`` per agent in ``observations``."""
