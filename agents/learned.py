@@ -18,7 +18,11 @@ and means PPO. A policy trained with ``--normalize obs`` or ``obs+reward`` (the 
 ``normalize``) has a third file, ``model_vecnormalize.npz`` (:func:`normalizer_path`, a
 plain array file of SB3's ``VecNormalize`` statistics, :func:`save_normalizer`): its
 observation statistics, applied frozen before every prediction (the reward statistics are
-not used at evaluation).
+not used at evaluation). A policy trained with ``--frame-stack K`` (the metadata's
+``frame_stack``, 1 when absent) sees the last ``K`` inputs of its stream side by side,
+oldest first, zeros before the episode's first (then normalised, with statistics of that
+stacked input), as SB3's ``VecFrameStack`` gives them in training: :class:`LearnedPolicy`
+keeps that history per robot and clears it on ``reset``.
 
 The metadata's ``env_overrides`` always hold ``paint_floor`` as read: metadata written before
 it was recorded has none and means False (the rendered floor), so the example above builds
@@ -74,6 +78,8 @@ NORMALIZATIONS = ("none", "obs", "obs+reward")
 ``VecNormalize``; only the observation statistics matter at evaluation)."""
 META_NAME = "policy_meta.json"
 META_FORMAT = 1
+MAX_FRAME_STACK = 16
+"""The most inputs a policy may see at once (``--frame-stack``)."""
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 PRETRAINED_MODEL = PRETRAINED_DIR / "model.zip"
 SHIPPED: dict[str, Path] = {
@@ -94,18 +100,22 @@ def policy_meta(
     prior_options: Mapping[str, Any] | None = None,
     algorithm: str = "PPO",
     normalize: str = "none",
+    frame_stack: int = 1,
 ) -> dict[str, Any]:
     """The ``policy_meta.json`` content for a policy trained by ``algorithm`` (one of
     :data:`ALGORITHMS`) in ``mode`` on ``scenario`` (with ``prior``: see ``agents.residual``;
-    ``normalize``: one of :data:`NORMALIZATIONS`)."""
+    ``normalize``: one of :data:`NORMALIZATIONS`; ``frame_stack``: the inputs it sees at
+    once, see the module docstring)."""
     check_choice("mode", mode, MODES)
     check_choice("algorithm", algorithm, ALGORITHMS)
     check_choice("normalize", normalize, NORMALIZATIONS)
+    check_frame_stack("frame_stack", frame_stack)
     check_prior(prior, residual_scale, mode, prior_options)
     return {
         "format": META_FORMAT,
         "algorithm": algorithm,
         "normalize": normalize,
+        "frame_stack": int(frame_stack),
         "mode": mode,
         "scenario": scenario,
         "agents": list(envs.AGENTS),
@@ -117,6 +127,13 @@ def policy_meta(
         "residual_scale": float(residual_scale),
         "prior_options": dict(prior_options or {}),
     }
+
+
+def check_frame_stack(name: str, value: Any) -> None:
+    """Raise a ``ValueError`` naming ``name`` unless ``value`` is an int in
+    ``[1, MAX_FRAME_STACK]``."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_FRAME_STACK:
+        raise ValueError(f"{name} must be an integer in [1, {MAX_FRAME_STACK}], got {value!r}")
 
 
 def write_policy_meta(directory: str | Path, meta: Mapping[str, Any]) -> Path:
@@ -150,6 +167,11 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
         problems.append(f"format must be {META_FORMAT}, got {meta.get('format')!r}")
     meta.setdefault("algorithm", "PPO")  # written before SAC existed
     meta.setdefault("normalize", "none")  # written before normalisation existed
+    meta.setdefault("frame_stack", 1)  # written before frame stacking existed
+    try:
+        check_frame_stack("frame_stack", meta["frame_stack"])
+    except ValueError as exc:
+        problems.append(str(exc))
     if meta["algorithm"] not in ALGORITHMS:
         problems.append(f"algorithm must be one of {list(ALGORITHMS)}, got {meta['algorithm']!r}")
     if meta["normalize"] not in NORMALIZATIONS:
@@ -323,6 +345,9 @@ class LearnedPolicy:
                 f"{type(normalizer).__name__}"
             )
         self.normalizer = normalizer
+        self.frame_stack = self.meta.get("frame_stack", 1)
+        check_frame_stack("frame_stack", self.frame_stack)
+        self._history: dict[str, np.ndarray] = {}
         self.agents = list(envs.AGENTS)
         self.prior_name = str(self.meta.get("prior", "none"))
         scale = self.meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
@@ -331,7 +356,8 @@ class LearnedPolicy:
         self.prior = HeuristicPrior(scale, options) if self.prior_name == "heuristic" else None
         n = len(self.agents)
         size = policy_obs_size(self.prior_name)
-        want_obs = (size,) if mode == "shared" else (n * size,)
+        frame = (size,) if mode == "shared" else (n * size,)
+        want_obs = (self.frame_stack * frame[0],)
         want_act = (2,) if mode == "shared" else (2 * n,)
         obs_shape = tuple(model.observation_space.shape)
         act_shape = tuple(model.action_space.shape)
@@ -347,12 +373,25 @@ class LearnedPolicy:
             )
 
     def reset(self, env: Any, seed: int | None = None) -> None:
-        """Check that ``env`` has the robots and observation size the policy was trained on."""
+        """Check that ``env`` has the robots and observation size the policy was trained on;
+        start a new episode (the stacked inputs' history is cleared)."""
         check_env(env, self.agents)
+        self._history = {}
         if self.prior is not None:
             self.prior.reset(env, seed=seed)
 
-    def _predict(self, batch: np.ndarray) -> np.ndarray:
+    def _predict(self, batch: np.ndarray, streams: Sequence[str]) -> np.ndarray:
+        """The actions for ``batch``, one row per stream in ``streams`` (robot names, or
+        ``central``), after stacking each row on its stream's history and normalising."""
+        if self.frame_stack > 1:
+            rows = []
+            for name, row in zip(streams, np.asarray(batch, dtype=np.float32), strict=True):
+                past = self._history.get(name)
+                if past is None:
+                    past = np.zeros(self.frame_stack * row.size, dtype=np.float32)
+                self._history[name] = np.concatenate([past[row.size :], row])
+                rows.append(self._history[name])
+            batch = np.stack(rows)
         if self.normalizer is not None:  # (normalize_obs reads the statistics only)
             batch = self.normalizer.normalize_obs(batch)
         actions, _ = self.model.predict(batch, deterministic=True)
@@ -367,16 +406,16 @@ class LearnedPolicy:
             if self.prior is not None:  # a residual on the heuristic (agents.residual)
                 inputs = self.prior.observe(observations)
                 batch = np.stack([inputs[a] for a in names])
-                actions = self._predict(batch)
+                actions = self._predict(batch, names)
                 return self.prior.commands({a: actions[i] for i, a in enumerate(names)})
             batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in names])
-            actions = self._predict(batch)
+            actions = self._predict(batch, names)
             return {a: actions[i] for i, a in enumerate(names)}
         missing = [a for a in self.agents if a not in observations]
         if missing:
             raise ValueError(f"a central policy needs every robot's observation; missing {missing}")
         joint = np.concatenate([np.asarray(observations[a], dtype=np.float32) for a in self.agents])
-        action = self._predict(joint[None])[0]
+        action = self._predict(joint[None], ["central"])[0]
         return {a: action[2 * j : 2 * j + 2].copy() for j, a in enumerate(self.agents)}
 
 
@@ -410,6 +449,8 @@ def load_learned_policy(path_or_name: str | Path) -> LearnedPolicy:
 
 __all__ = [
     "check_env",
+    "check_frame_stack",
+    "MAX_FRAME_STACK",
     "ALGORITHMS",
     "META_NAME",
     "MODES",

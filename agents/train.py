@@ -5,7 +5,7 @@ Usage::
     python -m agents.train --timesteps 200000 --scenario hard --seed 0 --out runs/train \\
         [--algo ppo|sac] [--mode shared|central] [--n-envs 2] \\
         [--reward-mode confidence|visibility|contribution] [--normalize none|obs|obs+reward] \\
-        [--eval-every 10000] [--eval-episodes 3] [--checkpoint-every 50000] \\
+        [--frame-stack 1] [--eval-every 10000] [--eval-episodes 3] [--checkpoint-every 50000] \\
         [--tensorboard [DIR]] [--resume PATH.zip] [--max-cycles N] [--no-paint-floor] \\
         [--model-dir DIR] [--set NAME=VALUE ...] [--no-progress] \\
         [--prior none|heuristic] [--residual-scale 0.5] [--prior-option NAME=VALUE ...] \\
@@ -67,6 +67,12 @@ variance of the observations, clipped at 10; of the discounted returns too with
 frozen at every evaluation (the periodic ones and ``agents.evaluate``'s; rewards are never
 normalised there).
 
+``--frame-stack K`` (default 1) gives the policy a short memory: its input is its stream's
+last ``K`` observations side by side (SB3's ``VecFrameStack``, oldest first, zeros before
+an episode's first; ``--normalize`` then normalises that stacked input), recorded in
+``policy_meta.json``'s ``frame_stack``; ``agents.learned.LearnedPolicy`` keeps the same
+history at evaluation.
+
 ``--tensorboard DIR`` writes TensorBoard events to ``DIR/<ALGO>_<k>`` (as SB3's
 ``tensorboard_log=DIR``), ``--tensorboard`` alone to ``OUT/logs``; both need the optional
 extra (``pip install -e ".[tensorboard]"``).
@@ -112,11 +118,11 @@ beside the checkpoint continue to be updated, and SAC continues with the replay 
 beside it (the same ``--n-envs`` and ``--mode`` needed), or, when there is none (an older
 checkpoint), with an empty one and a warning; ``config.json``'s ``replay_buffer`` says
 which. The resumed run needs the checkpoint's ``--algo``, ``--mode``, ``--normalize``,
-floor (``--paint-floor`` or ``--no-paint-floor``), ``--prior``, ``--residual-scale`` and
-``--prior-option`` values (read from its ``policy_meta.json``; a difference is an error
-naming them; a ``policy_meta.json`` without ``paint_floor`` is of the rendered floor, so
-``--no-paint-floor``). Usage errors exit with status 2 and a message naming the flag, the
-value and what is allowed.
+``--frame-stack``, floor (``--paint-floor`` or ``--no-paint-floor``), ``--prior``,
+``--residual-scale`` and ``--prior-option`` values (read from its ``policy_meta.json``; a
+difference is an error naming them; a ``policy_meta.json`` without ``paint_floor`` is of the
+rendered floor, so ``--no-paint-floor``). Usage errors exit with status 2 and a message
+naming the flag, the value and what is allowed.
 
 The code lives in ``agents.training``: ``config`` (:class:`TrainConfig`, every option, checked
 once when built), ``loop`` (:func:`train`), ``callbacks`` (the evaluations, ``eval_log.csv``

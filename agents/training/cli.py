@@ -166,6 +166,14 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"one of {', '.join(NORMALIZATIONS)}: SB3's VecNormalize of the observations "
         "(and rewards), its statistics saved beside the model (default: %(default)s)",
     )
+    parser.add_argument(
+        "--frame-stack",
+        type=int,
+        default=_default("frame_stack"),
+        help="inputs the policy sees at once: its stream's last K observations, oldest "
+        "first (SB3's VecFrameStack; a short memory, e.g. of an obstacle that left the "
+        "camera's view), recorded in policy_meta.json (default: %(default)s)",
+    )
     sac = parser.add_argument_group("SAC settings (with --algo sac only)")
     sac.add_argument(
         "--buffer-size",

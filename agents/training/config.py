@@ -157,6 +157,7 @@ class TrainConfig:
     residual_scale: float = DEFAULT_RESIDUAL_SCALE
     n_workers: int | None = None
     normalize: str = "none"
+    frame_stack: int = 1
     buffer_size: int | None = None
     learning_starts: int | None = None
     gradient_steps: int | None = None
@@ -170,6 +171,7 @@ class TrainConfig:
         check_choice(flag("algo"), self.algo, ALGOS)
         check_choice(flag("mode"), self.mode, MODES)
         check_choice(flag("normalize"), self.normalize, NORMALIZATIONS)
+        _check_count("frame_stack", self.frame_stack, 1, learned.MAX_FRAME_STACK)
         self._check_sac_settings()
         _check_count("n_envs", self.n_envs, 1, MAX_N_ENVS)
         _check_count("seed", self.seed, 0)
@@ -257,6 +259,11 @@ class TrainConfig:
             )
         if init == "heuristic" and (mode != "shared" or self.resume is not None):
             raise ValueError("--init heuristic needs --mode shared and no --resume")
+        if init == "heuristic" and self.frame_stack != 1:
+            raise ValueError(
+                f"--init heuristic needs --frame-stack 1 (it clones single observations), "
+                f"got --frame-stack {self.frame_stack}"
+            )
         _check_count("bc_episodes", self.bc_episodes, 1)
         if self.learning_rate is not None:
             check_number(
@@ -316,6 +323,7 @@ class TrainConfig:
             "algo": meta["algorithm"].lower(),
             "mode": meta["mode"],
             "normalize": meta["normalize"],
+            "frame_stack": meta["frame_stack"],
         }
         for name, value in trained.items():
             if getattr(self, name) != value:

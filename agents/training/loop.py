@@ -276,6 +276,7 @@ def train(
         prior_options,
         algorithm=c.algorithm,
         normalize=c.normalize,
+        frame_stack=c.frame_stack,
     )
 
     venv = make_training_env(
@@ -291,6 +292,10 @@ def train(
         prior_options=prior_options,
     )
     try:
+        if c.frame_stack > 1:  # (under the statistics: SAC stores what VecNormalize got)
+            from stable_baselines3.common.vec_env import VecFrameStack
+
+            venv = VecFrameStack(venv, c.frame_stack)
         if c.normalize != "none":
             venv = normalize_env(venv, c.normalize, hyper["gamma"], c.resume)
         replay_buffer = None
