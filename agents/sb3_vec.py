@@ -63,9 +63,9 @@ CLOSE_TIMEOUT_S = 10.0
 class _LocalGroup:
     """In-process copies with the same call interface as a worker."""
 
-    def __init__(self, factory: EnvFactory, count: int) -> None:
-        self.runner = GroupRunner(factory, count)
-        self.count = count
+    def __init__(self, factories: list[EnvFactory]) -> None:
+        self.runner = GroupRunner(factories)
+        self.count = len(factories)
         self._pending: tuple[str, tuple] | None = None
 
     def send(self, command: str, *args: Any) -> None:
@@ -88,13 +88,13 @@ class _LocalGroup:
 class _RemoteGroup:
     """The copies of one worker process, driven through a pipe."""
 
-    def __init__(self, ctx: Any, factory: EnvFactory, index: int, count: int) -> None:
+    def __init__(self, ctx: Any, factories: list[EnvFactory], index: int) -> None:
         self.index = index
-        self.count = count
+        self.count = len(factories)
         self.conn, worker_conn = ctx.Pipe()
         self.process = ctx.Process(
             target=worker,
-            args=(worker_conn, self.conn, factory, count),
+            args=(worker_conn, self.conn, factories),
             daemon=True,
             name=f"MultiRobotVecEnv-worker{index}",
         )
@@ -167,11 +167,14 @@ class MultiRobotVecEnv(VecEnv):
             ``agents.residual.PriorParallelEnv``: residual actions on the heuristic).
         residual_scale: The residual's scale under a prior.
         prior_options: Keyword arguments of the heuristic prior (``HeuristicPolicy``).
+        variants: Scene variants (domain randomisation across copies): copy ``k`` is
+            built with ``overrides`` updated by ``variants[k % len(variants)]`` (an empty
+            mapping: the scene as ``overrides`` give it); None or empty: every copy alike.
         **overrides: ``envs.EnvConfig`` fields, e.g. ``max_cycles=100``.
 
     Raises:
         ValueError: For a bad ``n_envs``, ``seed`` or ``start_method`` and (from the env
-            config) a bad scenario or override, before any process starts.
+            config) a bad scenario, override or variant, before any process starts.
     """
 
     def __init__(
@@ -187,6 +190,7 @@ class MultiRobotVecEnv(VecEnv):
         prior: str = "none",
         residual_scale: float = DEFAULT_RESIDUAL_SCALE,
         prior_options: Mapping[str, Any] | None = None,
+        variants: Sequence[Mapping[str, Any]] | None = None,
         **overrides: Any,
     ) -> None:
         if not (isinstance(n_envs, int) and not isinstance(n_envs, bool) and n_envs >= 1):
@@ -195,14 +199,20 @@ class MultiRobotVecEnv(VecEnv):
             isinstance(seed, (int, np.integer)) and not isinstance(seed, bool) and seed >= 0
         ):
             raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
-        self.factory = EnvFactory.create(
-            scenario,
-            render_mode=render_mode,
-            prior=prior,
-            residual_scale=residual_scale,
-            prior_options=prior_options,
-            **overrides,
-        )
+        variants = list(variants or [{}])
+        made = [
+            EnvFactory.create(
+                scenario,
+                render_mode=render_mode,
+                prior=prior,
+                residual_scale=residual_scale,
+                prior_options=prior_options,
+                **{**overrides, **variant},
+            )
+            for variant in variants
+        ]
+        self.factories = [made[k % len(made)] for k in range(n_envs)]
+        """Copy ``k``'s recipe (``variants`` cycled over the copies)."""
         self.n_copies = n_envs
         self.subprocess = n_envs > 1 if subprocess is None else bool(subprocess)
         if n_workers is None:
@@ -235,7 +245,11 @@ class MultiRobotVecEnv(VecEnv):
             check_choice("start_method", start_method, methods)
             self.start_method: str | None = start_method
             ctx = mp.get_context(start_method)
-            self._groups = [_RemoteGroup(ctx, self.factory, g, c) for g, c in enumerate(counts)]
+            starts = [sum(counts[:g]) for g in range(n_workers)]
+            self._groups = [
+                _RemoteGroup(ctx, self.factories[a : a + c], g)
+                for g, (a, c) in enumerate(zip(starts, counts, strict=True))
+            ]
             try:
                 for group in self._groups:  # wait for every worker's "ready"
                     group.recv()
@@ -244,7 +258,7 @@ class MultiRobotVecEnv(VecEnv):
                 raise
         else:
             self.start_method = None
-            self._groups = [_LocalGroup(self.factory, n_envs)]
+            self._groups = [_LocalGroup(self.factories)]
         observation_space, action_space = self._groups[0].call("call", 0, "spaces")
         super().__init__(self.num_robots * n_envs, observation_space, action_space)
         self._actions: np.ndarray | None = None

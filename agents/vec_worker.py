@@ -148,17 +148,17 @@ class _CopyRunner:
 
 
 class GroupRunner:
-    """The env copies of one worker, stepped one after the other (``count >= 1``).
+    """The env copies of one worker, one per factory, stepped one after the other.
 
     With several copies per worker, a worker's step time is a sum over its copies, which
     varies less from step to step than one copy's: the lock-step VecEnv then waits less for
     its slowest worker.
     """
 
-    def __init__(self, factory: EnvFactory, count: int) -> None:
+    def __init__(self, factories: list[EnvFactory]) -> None:
         self.copies: list[_CopyRunner] = []
         try:
-            for _ in range(count):
+            for factory in factories:
                 self.copies.append(_CopyRunner(factory))
         except BaseException:
             self.close()
@@ -204,12 +204,12 @@ def _picklable_error(exc: BaseException) -> BaseException:
     return exc
 
 
-def worker(conn: Any, parent_conn: Any, factory: EnvFactory, count: int = 1) -> None:
-    """Worker loop: build ``count`` copies, then answer ``(command, args)`` with
+def worker(conn: Any, parent_conn: Any, factories: list[EnvFactory]) -> None:
+    """Worker loop: build a copy per factory, then answer ``(command, args)`` with
     ``(ok, result)``."""
     parent_conn.close()
     try:
-        runner = GroupRunner(factory, count)
+        runner = GroupRunner(factories)
     except BaseException as exc:  # report construction failures instead of dying silently
         conn.send((False, _picklable_error(exc)))
         conn.close()

@@ -27,6 +27,7 @@ from agents.training.config import (
     TENSORBOARD_EXTRA,
     TrainConfig,
 )
+from agents.training.env_settings import parse_variant
 from agents.training.loop import train
 from envs.config import REWARD_MODES, add_settings_flag, parse_settings
 
@@ -174,6 +175,16 @@ def build_parser() -> argparse.ArgumentParser:
         "first (SB3's VecFrameStack; a short memory, e.g. of an obstacle that left the "
         "camera's view), recorded in policy_meta.json (default: %(default)s)",
     )
+    parser.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="'NAME=VALUE ...'|none",
+        help="a scene variant (domain randomisation across the copies): space-separated "
+        "EnvConfig settings on top of --set, or none for the run's own scene; copy k trains "
+        "on variant k mod their number (repeatable, at most --n-envs; evaluations stay on "
+        "the run's own scene)",
+    )
     sac = parser.add_argument_group("SAC settings (with --algo sac only)")
     sac.add_argument(
         "--buffer-size",
@@ -253,12 +264,13 @@ def config_from_namespace(ns: argparse.Namespace) -> TrainConfig:
     options = {
         k: v
         for k, v in vars(ns).items()
-        if k not in ("engine", "no_progress", "prior_option", "set")
+        if k not in ("engine", "no_progress", "prior_option", "set", "variant")
     }
     return TrainConfig(
         **options,
         prior_options=parse_options(ns.prior_option, "--prior-option"),
         env_settings=parse_settings(ns.set, "--set"),
+        variants=tuple(parse_variant(text) for text in ns.variant),
     )
 
 

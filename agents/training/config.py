@@ -164,6 +164,7 @@ class TrainConfig:
     model_dir: str | None = None
     prior_options: Mapping[str, Any] = field(default_factory=dict, hash=False)
     env_settings: Mapping[str, Any] = field(default_factory=dict, hash=False)
+    variants: tuple[Mapping[str, Any], ...] = field(default=(), hash=False)
 
     def __post_init__(self) -> None:
         _check_count("timesteps", self.timesteps, 1)
@@ -189,8 +190,25 @@ class TrainConfig:
         self._check_tensorboard()
         object.__setattr__(self, "env_settings", read_only_settings(self.env_settings))
         check_training_env(self.scenario, self.env_overrides())
+        self._check_variants()
         self._check_paths()
         self._check_training_options()
+
+    def _check_variants(self) -> None:
+        """Scene variants across the copies (shared mode; one copy at least for each)."""
+        variants = tuple(
+            read_only_settings(v, f"--variant {i + 1}") for i, v in enumerate(self.variants)
+        )
+        if variants and (self.mode != "shared" or len(variants) > self.n_envs):
+            raise ValueError(
+                f"--variant needs --mode shared and at most --n-envs ({self.n_envs}) of them "
+                f"(copy k trains on variant k mod their number), got --mode {self.mode} and "
+                f"{len(variants)}"
+            )
+        for i, variant in enumerate(variants):
+            scene = {**self.env_overrides(), **variant}
+            check_training_env(self.scenario, scene, f"--variant {i + 1}: ")
+        object.__setattr__(self, "variants", variants)
 
     def _check_sac_settings(self) -> None:
         for name in SAC_FLAGS:
@@ -434,6 +452,7 @@ class TrainConfig:
             args["tensorboard"] = str(self.tensorboard)
         args["prior_options"] = dict(self.prior_options)
         args["env_settings"] = dict(self.env_settings)
+        args["variants"] = [dict(v) for v in self.variants]
         return args
 
 

@@ -11,6 +11,7 @@ from types import MappingProxyType
 from typing import Any
 
 import envs
+from envs.config import parse_settings
 from envs.targets import TargetModels
 
 #: EnvConfig fields that have a training flag of their own (``--set`` may not give them).
@@ -25,14 +26,18 @@ def flag(name: str) -> str:
     return special.get(name, "--" + name.replace("_", "-"))
 
 
-def read_only_settings(settings: Mapping[str, Any]) -> Mapping[str, Any]:
-    """``--set`` settings as a read-only mapping, refusing the fields that have a training
-    flag of their own (:data:`FLAGGED_ENV_FIELDS`)."""
+def read_only_settings(settings: Mapping[str, Any], option: str = "--set") -> Mapping[str, Any]:
+    """``option``'s (``--set``, ``--variant``) settings as a read-only mapping, refusing the
+    fields that have a training flag of their own (:data:`FLAGGED_ENV_FIELDS`)."""
+    if not isinstance(settings, Mapping):
+        raise ValueError(
+            f"{option} must be a mapping of EnvConfig fields, got {type(settings).__name__}"
+        )
     settings = dict(settings)
     for name in FLAGGED_ENV_FIELDS:
         if name in settings:
             raise ValueError(
-                f"--set {name}: use {flag(name)} (a flag of its own), got --set "
+                f"{option} {name}: use {flag(name)} (a flag of its own), got {option} "
                 f"{name}={settings[name]!r}"
             )
     return MappingProxyType(settings)
@@ -58,17 +63,29 @@ def training_env_overrides(
     return out
 
 
-def check_training_env(scenario: str, overrides: Mapping[str, Any]) -> None:
+def check_training_env(scenario: str, overrides: Mapping[str, Any], where: str = "") -> None:
     """Raise a ``ValueError`` unless the env of ``scenario`` with ``overrides`` can be built
-    and its perception models fit its target(s), as the env will check them."""
+    and its perception models fit its target(s), as the env will check them; ``where``
+    (e.g. ``"--variant 2: "``) starts the message."""
     try:
         env_config = envs.make_config(scenario, **overrides)  # (the floor too)
     except ValueError as exc:
-        raise ValueError(f"bad env settings: {exc}") from None
+        raise ValueError(f"{where}bad env settings: {exc}") from None
     try:
         TargetModels(env_config)
     except (ValueError, FileNotFoundError) as exc:
-        raise ValueError(f"--model-dir / --set: {exc}") from None
+        raise ValueError(f"{where}--model-dir / --set: {exc}") from None
+
+
+def parse_variant(text: str) -> dict[str, Any]:
+    """One ``--variant``: space-separated ``NAME=VALUE`` pairs as ``--set`` reads them
+    (``"num_boxes=5 num_pillars=5"``), or ``none`` for the run's own scene (``{}``)."""
+    if text.strip() == "none":
+        return {}
+    pairs = text.split()
+    if not pairs:
+        raise ValueError("--variant needs NAME=VALUE pairs or 'none', got an empty value")
+    return parse_settings(pairs, "--variant")
 
 
 __all__ = [
@@ -76,6 +93,7 @@ __all__ = [
     "SHAPING_FIELDS",
     "check_training_env",
     "flag",
+    "parse_variant",
     "read_only_settings",
     "training_env_overrides",
 ]

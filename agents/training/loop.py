@@ -48,10 +48,12 @@ def make_training_env(
     residual_scale: float = DEFAULT_RESIDUAL_SCALE,
     n_workers: int | None = None,
     prior_options: Mapping[str, Any] | None = None,
+    variants: Sequence[Mapping[str, Any]] = (),
 ) -> Any:
     """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics);
     ``prior`` (shared mode only) makes actions residuals on the heuristic; ``n_workers``
-    (shared mode only) runs the copies on that many worker processes."""
+    (shared mode only) runs the copies on that many worker processes; ``variants`` (shared
+    mode only) are scene variants across the copies (``MultiRobotVecEnv``)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     from agents.sb3_vec import MultiRobotVecEnv
@@ -66,10 +68,13 @@ def make_training_env(
             residual_scale=residual_scale,
             prior_options=prior_options,
             n_workers=n_workers,
+            variants=variants,
             **overrides,
         )
     else:
         check_prior(prior, residual_scale, mode, prior_options)
+        if variants:
+            raise ValueError(f"variants need mode 'shared', got {mode!r}")
         if n_workers is not None:
             raise ValueError(f"n_workers needs mode 'shared', got {mode!r}")
         factories = [partial(CentralTrackingEnv, scenario, **overrides) for _ in range(n_envs)]
@@ -290,7 +295,10 @@ def train(
         residual_scale=c.residual_scale,
         n_workers=c.n_workers,
         prior_options=prior_options,
+        variants=c.variants,
     )
+    if c.variants:  # (informational: the policy is evaluated on the run's own scene)
+        meta["train_variants"] = [dict(v) for v in c.variants]
     try:
         if c.frame_stack > 1:  # (under the statistics: SAC stores what VecNormalize got)
             from stable_baselines3.common.vec_env import VecFrameStack
