@@ -137,19 +137,24 @@ def test_metadata_without_a_floor_reads_as_the_rendered_one(old_pretrained):
 
 
 def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
-    """pretrained-scratch: SAC, no prior, observation statistics applied before the network
-    (the action equals the deterministic SAC action on the hand-normalised observation)."""
+    """pretrained-scratch: SAC, no prior, 4 stacked observations, statistics applied before
+    the network (the first action of an episode equals the deterministic SAC action on the
+    hand-normalised input: three zero frames, then the observation)."""
     policy = learned.load_learned_policy("pretrained-scratch")
     meta = policy.meta
     assert (meta["algorithm"], meta["normalize"], meta["prior"]) == ("SAC", "obs", "none")
+    assert meta["frame_stack"] == 4 and meta["env_overrides"]["collision_penalty"] == 0.3
     assert policy.normalizer is not None and policy.prior is None
     rng = np.random.default_rng(3)
-    obs = {a: rng.uniform(-1, 1, envs.observations.SIZE).astype(np.float32) for a in envs.AGENTS}
+    size = envs.observations.SIZE
+    obs = {a: rng.uniform(-1, 1, size).astype(np.float32) for a in envs.AGENTS}
+    policy.reset(None)
     actions = policy.act(obs)
     rms = policy.normalizer.obs_rms
     clip = policy.normalizer.clip_obs
     for agent in envs.AGENTS:
-        by_hand = np.clip((obs[agent] - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
+        stacked = np.concatenate([np.zeros(3 * size, np.float32), obs[agent]])
+        by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
         want, _ = policy.model.predict(by_hand.astype(np.float32), deterministic=True)
         np.testing.assert_allclose(actions[agent], np.clip(want, -1, 1), atol=1e-6)
         assert actions[agent].dtype == np.float32 and np.all(np.abs(actions[agent]) <= 1)
