@@ -66,7 +66,7 @@ from agents.vecnormalize import (
     normalizer_path,
     save_normalizer,
 )
-from common.checks import check_choice
+from common.checks import check_choice, check_number
 from envs import observations as obs_table
 
 MODES = ("shared", "central")
@@ -131,9 +131,8 @@ def policy_meta(
 
 def check_frame_stack(name: str, value: Any) -> None:
     """Raise a ``ValueError`` naming ``name`` unless ``value`` is an int in
-    ``[1, MAX_FRAME_STACK]``."""
-    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_FRAME_STACK:
-        raise ValueError(f"{name} must be an integer in [1, {MAX_FRAME_STACK}], got {value!r}")
+    ``[1, MAX_FRAME_STACK]`` (``common.checks.check_number``)."""
+    check_number(name, value, 1, MAX_FRAME_STACK, integer=True, numpy_scalars=False)
 
 
 def write_policy_meta(directory: str | Path, meta: Mapping[str, Any]) -> Path:
