@@ -166,6 +166,10 @@ class EnvConfig:
     reward_mode: str = "confidence"
     collision_penalty: float = 0.1
     false_lock_penalty: float = 0.5
+    # Shaping (off by default): minus clearance_penalty * max(0, 1 - gap / margin) per
+    # robot, gap its ground-truth distance to the nearest thing it can bump (envs.rewards).
+    clearance_penalty: float = 0.0
+    clearance_margin_m: float = 0.25
 
     # Perception models (None: the shipped default models, trained for the default red
     # target). The env refuses models trained for another target colour or image size
@@ -257,6 +261,8 @@ class EnvConfig:
         check_choice("reward_mode", self.reward_mode, REWARD_MODES)
         _check_range("collision_penalty", self.collision_penalty, 0.0, 100.0)
         _check_range("false_lock_penalty", self.false_lock_penalty, 0.0, 100.0)
+        _check_range("clearance_penalty", self.clearance_penalty, 0.0, 100.0)
+        _check_range("clearance_margin_m", self.clearance_margin_m, 0.0, 2.0, low_open=True)
         if self.model_dir is not None and not isinstance(self.model_dir, str):
             raise ValueError(
                 f"model_dir must be None (the shipped models) or a directory path "

@@ -70,6 +70,21 @@ def circle_collides(
     return False
 
 
+def circle_gap(
+    px: float, py: float, radius: float, obstacles: Obstacles, others: np.ndarray
+) -> float:
+    """Distance from the edge of a circle at (px, py) to the nearest obstacle or circle of
+    ``others`` (rows (x, y, radius)); negative where they overlap (only the sign is exact
+    then: a rectangle's inside counts as distance 0), ``inf`` with nothing around."""
+    gaps = [np.full(1, np.inf)]
+    if len(obstacles.rects):
+        gaps.append(circle_rect_distance(px, py, obstacles.rects) - radius)
+    for c in (obstacles.circles, others):
+        if len(c):
+            gaps.append(np.hypot(px - c[:, 0], py - c[:, 1]) - radius - c[:, 2])
+    return float(np.concatenate(gaps).min())
+
+
 def unicycle_step(
     x: float, y: float, yaw: float, speed_mps: float, turn_radps: float, dt_s: float
 ) -> tuple[float, float, float]:

@@ -12,6 +12,12 @@ Modes (every robot's own reward; the team's ``total`` is reported in the info):
   when the decision is on the true target, minus a third of ``false_lock_penalty`` when it
   is not, minus ``collision_penalty`` if its own move was blocked. The team's total is the
   sum over the robots: ``V / 3`` unclipped, the whole lock penalty and every collision.
+
+Every mode also subtracts the clearance shaping term, ``clearance_penalty`` times each
+robot's closeness ``max(0, 1 - gap / clearance_margin_m)`` (``gap``: ground-truth distance
+from its edge to the nearest wall, obstacle, object or teammate): the robot's own in
+``contribution``, the robots' sum in the team modes. Off (0) by default; a training signal
+before contact, since most blocks come from what a forward camera does not see.
 """
 
 from __future__ import annotations
@@ -35,6 +41,9 @@ class RewardInputs:
         vote_terms: (J,) each robot's term ``w_j d_j(z*)`` of V (fusion).
         collision_penalty: subtracted per blocked robot.
         false_lock_penalty: subtracted when the team decides on anything but the target.
+        clearance_penalty: times each robot's closeness, subtracted (shaping; 0 = off).
+        closeness: (J,) each robot's ``max(0, 1 - gap / margin)`` (ground truth), in
+            [0, 1]; None means all 0 (not computed while ``clearance_penalty`` is 0).
     """
 
     visible_fractions: np.ndarray
@@ -45,6 +54,8 @@ class RewardInputs:
     vote_terms: np.ndarray
     collision_penalty: float
     false_lock_penalty: float
+    clearance_penalty: float = 0.0
+    closeness: np.ndarray | None = None
 
 
 # ------------------------------------------------------------------ shared components
@@ -73,6 +84,14 @@ def collision_penalty(x: RewardInputs) -> float:
     return x.collision_penalty * int(x.collided.sum())
 
 
+def clearance_terms(x: RewardInputs) -> np.ndarray:
+    """Each robot's clearance shaping term, ``clearance_penalty * closeness`` (J,), to
+    subtract."""
+    if x.closeness is None or x.clearance_penalty == 0.0:
+        return np.zeros(len(x.collided))
+    return x.clearance_penalty * x.closeness
+
+
 def own_vote_terms(x: RewardInputs) -> np.ndarray:
     """Each robot's vote term over 3, ``w_j d_j(z*) / 3``, when the decision is on the
     target; zeros otherwise. (J,)"""
@@ -82,13 +101,15 @@ def own_vote_terms(x: RewardInputs) -> np.ndarray:
 # ------------------------------------------------------------------ one function per mode
 def visibility_reward(x: RewardInputs) -> np.ndarray:
     """Mode ``visibility``: every robot gets ``visibility - collision penalty``. (J,)"""
-    return np.full(len(x.collided), visibility(x) - collision_penalty(x))
+    team = visibility(x) - collision_penalty(x) - float(clearance_terms(x).sum())
+    return np.full(len(x.collided), team)
 
 
 def confidence_reward(x: RewardInputs) -> np.ndarray:
     """Mode ``confidence``: every robot gets ``confidence - lock penalty - collision
     penalty``. (J,)"""
-    return np.full(len(x.collided), confidence(x) - lock_penalty(x) - collision_penalty(x))
+    team = confidence(x) - lock_penalty(x) - collision_penalty(x)
+    return np.full(len(x.collided), team - float(clearance_terms(x).sum()))
 
 
 def contribution_reward(x: RewardInputs) -> np.ndarray:
@@ -98,6 +119,7 @@ def contribution_reward(x: RewardInputs) -> np.ndarray:
         own_vote_terms(x)
         - lock_penalty(x) / len(x.collided)
         - x.collision_penalty * x.collided.astype(np.float64)
+        - clearance_terms(x)
     )
 
 
@@ -112,9 +134,10 @@ REWARDS: dict[str, Callable[[RewardInputs], np.ndarray]] = {
 def rewards(mode: str, x: RewardInputs) -> tuple[dict[str, float], np.ndarray]:
     """Each robot's reward (J,) under ``mode`` and the components reported in
     ``info["reward_components"]``: ``visibility``, ``confidence``, ``contribution`` (the
-    sum of :func:`own_vote_terms`), ``false_lock`` (0 or 1), ``false_lock_penalty`` and
-    ``collision_penalty`` (as subtracted, <= 0), ``collisions`` and ``total``, the team's
-    reward (the robots' sum in ``contribution``, their common value otherwise).
+    sum of :func:`own_vote_terms`), ``false_lock`` (0 or 1), ``false_lock_penalty``,
+    ``collision_penalty`` and ``clearance_penalty`` (as subtracted, <= 0), ``collisions``
+    and ``total``, the team's reward (the robots' sum in ``contribution``, their common
+    value otherwise).
 
     Raises:
         ValueError: ``mode`` is not one of ``REWARDS``.
@@ -132,5 +155,6 @@ def rewards(mode: str, x: RewardInputs) -> tuple[dict[str, float], np.ndarray]:
         "false_lock_penalty": -lock_penalty(x),
         "collisions": float(int(x.collided.sum())),
         "collision_penalty": -collision_penalty(x),
+        "clearance_penalty": -float(clearance_terms(x).sum()),
         "total": total,
     }, own

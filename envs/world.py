@@ -18,7 +18,7 @@ from envs.bodies import base_height, make_box, make_object, make_robot
 from envs.camera import Camera
 from envs.config import EnvConfig
 from envs.floor import FloorPainter
-from envs.geometry import Obstacles, circle_collides, unicycle_step
+from envs.geometry import Obstacles, circle_collides, circle_gap, unicycle_step
 from envs.layout import (
     CAR_BODY_TOP_M,
     CAR_CABIN_TOP_M,
@@ -153,6 +153,23 @@ class World:
                 collided[j] = True
             self.set_robot_pose(j, nx, ny, nyaw)
         return collided
+
+    def robot_gaps(self) -> np.ndarray:
+        """Each robot's ground-truth gap (3,): distance from its edge to the nearest wall,
+        obstacle, solid object or teammate (``circle_gap``; for rewards, not observations)."""
+        objects = self.object_circles()
+        return np.array(
+            [
+                circle_gap(
+                    x,
+                    y,
+                    self.cfg.robot_radius_m,
+                    self.static,
+                    np.vstack([objects, self.robot_circles(skip=j)]),
+                )
+                for j, (x, y, _) in enumerate(self.robot_poses)
+            ]
+        )
 
     def set_robot_pose(self, j: int, x: float, y: float, yaw: float) -> None:
         """Place robot ``j`` directly (no collision check; for data generation and tests)."""

@@ -50,6 +50,8 @@ def test_overrides_apply():
         (dict(camera_mount_forward_m=0.1), "camera_mount_forward_m"),
         (dict(max_cycles=2.5), "max_cycles"),
         (dict(target_colour_rgb=(2.0, 0.0, 0.0)), "target_colour_rgb"),
+        (dict(clearance_penalty=-0.1), "clearance_penalty"),
+        (dict(clearance_margin_m=0.0), "clearance_margin_m"),
     ],
 )
 def test_bad_values_name_field_and_value(kwargs, needle):

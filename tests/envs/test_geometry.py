@@ -1,7 +1,14 @@
 import numpy as np
 import pytest
 
-from envs.geometry import Obstacles, Path, circle_collides, circle_rect_distance, unicycle_step
+from envs.geometry import (
+    Obstacles,
+    Path,
+    circle_collides,
+    circle_gap,
+    circle_rect_distance,
+    unicycle_step,
+)
 
 
 def test_unicycle_straight_and_arc():
@@ -29,6 +36,31 @@ def test_circle_collides():
     assert not circle_collides(1.3, 0.0, 0.2, obs)
     assert circle_collides(4.4, 0.0, 0.2, obs)
     assert circle_collides(9.0, 0.0, 0.2, obs, others=np.array([[9.3, 0.0, 0.2]]))
+
+
+def test_circle_gap_hand_computed():
+    obs = Obstacles(np.array([[0.0, 0.0, 1.0, 0.5, 0.0]]), np.array([[5.0, 0.0, 0.5]]))
+    # circle r 0.2 at (1.5, 0): the rectangle's edge x = 1 is 0.5 away, its gap 0.3; the
+    # round obstacle 3.5 - 0.7 = 2.8; a circle of others at (1.5, 0.4) r 0.1: 0.4 - 0.3 = 0.1
+    assert circle_gap(1.5, 0.0, 0.2, obs, np.zeros((0, 3))) == pytest.approx(0.3)
+    assert circle_gap(1.5, 0.0, 0.2, obs, np.array([[1.5, 0.4, 0.1]])) == pytest.approx(0.1)
+    assert circle_gap(4.0, 0.0, 0.2, obs, np.zeros((0, 3))) == pytest.approx(0.3)  # 1 - 0.7
+    assert circle_gap(0.0, 0.0, 0.2, Obstacles.empty(), np.zeros((0, 3))) == np.inf
+
+
+def test_circle_gap_is_negative_exactly_where_circle_collides():
+    """Differential check on random scenes: the gap's sign is the collision test's."""
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        rects = np.column_stack(
+            [rng.uniform(-2, 2, (3, 2)), rng.uniform(0.1, 0.6, (3, 2)), rng.uniform(0, 3, 3)]
+        )
+        circles = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.4, 2)])
+        others = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.3, 2)])
+        obs = Obstacles(rects, circles)
+        x, y = rng.uniform(-2.5, 2.5, 2)
+        gap = circle_gap(x, y, 0.15, obs, others)
+        assert (gap < 0) == circle_collides(x, y, 0.15, obs, others)
 
 
 def test_path_pose_and_distance():

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import envs
+from envs.geometry import circle_rect_distance
 from envs.layout import FIXED_LIGHT, Layout, ObjectSpec, object_shape
 from envs.world import World
 from fusion import project_points
@@ -289,6 +290,40 @@ def test_contribution_reward_gives_each_robot_its_own_term_of_the_vote():
     assert {"on target", "none"} <= kinds  # (the rollout exercises both)
     own_env.close()
     team_env.close()
+
+
+def test_clearance_shaping_subtracts_each_robots_closeness():
+    """clearance_penalty > 0 changes nothing but the rewards: each robot loses
+    penalty * max(0, 1 - gap / margin), gap from the world's ground-truth poses, checked
+    here against a gap computed by hand from the robot and body positions."""
+    kw = {"max_cycles": 40, "reward_mode": "contribution", "collision_penalty": 0.2}
+    plain = envs.parallel_env("hard", **kw)
+    shaped = envs.parallel_env("hard", clearance_penalty=0.5, clearance_margin_m=0.3, **kw)
+    plain.reset(seed=4)
+    shaped.reset(seed=4)
+    rng = np.random.default_rng(4)
+    close = 0
+    for _ in range(40):
+        act = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in envs.AGENTS}
+        obs, rew, *_ = plain.step(act)
+        s_obs, s_rew, _, _, s_infos = shaped.step(act)
+        assert same(obs, s_obs)
+        world = shaped.unwrapped._world
+        r = shaped.config.robot_radius_m
+        for j, a in enumerate(envs.AGENTS):
+            x, y, _ = world.robot_poses[j]
+            mates = [world.robot_poses[k, :2].tolist() + [r] for k in range(3) if k != j]
+            round_ = np.vstack([world.static.circles, world.object_circles(), mates])
+            d = np.hypot(round_[:, 0] - x, round_[:, 1] - y) - round_[:, 2] - r
+            gap = min(d.min(), (circle_rect_distance(x, y, world.static.rects) - r).min())
+            closeness = max(0.0, 1.0 - gap / 0.3)
+            close += closeness > 0
+            assert s_rew[a] == pytest.approx(rew[a] - 0.5 * closeness, abs=1e-12)
+        drop = sum(rew.values()) - sum(s_rew.values())
+        assert -s_infos["robot_0"]["reward_components"]["clearance_penalty"] == pytest.approx(drop)
+    assert close > 0  # (the rollout comes within the margin)
+    plain.close()
+    shaped.close()
 
 
 def test_visibility_reward_matches_visible_fractions():
