@@ -17,7 +17,12 @@ from envs.targets import TargetModels
 #: EnvConfig fields that have a training flag of their own (``--set`` may not give them).
 FLAGGED_ENV_FIELDS = ("reward_mode", "max_cycles", "paint_floor", "model_dir")
 #: Reward-shaping fields a resumed run may change (a curriculum's next stage).
-SHAPING_FIELDS = ("collision_penalty", "false_lock_penalty")
+SHAPING_FIELDS = (
+    "collision_penalty",
+    "false_lock_penalty",
+    "clearance_penalty",
+    "clearance_margin_m",
+)
 
 
 def flag(name: str) -> str:

@@ -366,6 +366,8 @@ def test_resume_needs_the_env_settings_it_was_trained_with(tmp_path):
     )
     # the reward shaping may change: the next stage of a curriculum
     stage = {"collision_penalty": 1.0, "num_boxes": 2, "false_lock_penalty": 1.0}
+    stage |= {"clearance_penalty": 0.2, "clearance_margin_m": 0.1}
     nxt = TrainConfig(10, out=tmp_path / "run", resume=ckpt, env_settings=stage)
     assert nxt.env_overrides()["collision_penalty"] == 1.0
+    assert nxt.env_overrides()["clearance_penalty"] == 0.2
     assert TrainConfig(10, out=tmp_path / "run", resume=ckpt, env_settings={"num_boxes": 2})
