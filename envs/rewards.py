@@ -100,21 +100,22 @@ def own_vote_terms(x: RewardInputs) -> np.ndarray:
 
 # ------------------------------------------------------------------ one function per mode
 def visibility_reward(x: RewardInputs) -> np.ndarray:
-    """Mode ``visibility``: every robot gets ``visibility - collision penalty``. (J,)"""
+    """Mode ``visibility``: every robot gets ``visibility - collision penalty`` minus the
+    robots' clearance terms. (J,)"""
     team = visibility(x) - collision_penalty(x) - float(clearance_terms(x).sum())
     return np.full(len(x.collided), team)
 
 
 def confidence_reward(x: RewardInputs) -> np.ndarray:
     """Mode ``confidence``: every robot gets ``confidence - lock penalty - collision
-    penalty``. (J,)"""
+    penalty`` minus the robots' clearance terms. (J,)"""
     team = confidence(x) - lock_penalty(x) - collision_penalty(x)
     return np.full(len(x.collided), team - float(clearance_terms(x).sum()))
 
 
 def contribution_reward(x: RewardInputs) -> np.ndarray:
     """Mode ``contribution``: robot j gets its own vote term, minus ``1/J`` of the lock
-    penalty, minus ``collision_penalty`` if it was blocked. (J,)"""
+    penalty, minus ``collision_penalty`` if it was blocked, minus its clearance term. (J,)"""
     return (
         own_vote_terms(x)
         - lock_penalty(x) / len(x.collided)
