@@ -228,10 +228,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
             cfg.collision_penalty,
             cfg.false_lock_penalty,
             cfg.clearance_penalty,
+            cfg.clearance_margin_m,
             # (ground truth, for the shaping term only; not computed while it is off)
-            np.clip(1.0 - self._world.robot_gaps() / cfg.clearance_margin_m, 0.0, 1.0)
-            if cfg.clearance_penalty > 0
-            else None,
+            self._world.robot_gaps() if cfg.clearance_penalty > 0 else None,
         )
         return rewards(cfg.reward_mode, inputs)
 

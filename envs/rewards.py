@@ -42,8 +42,9 @@ class RewardInputs:
         collision_penalty: subtracted per blocked robot.
         false_lock_penalty: subtracted when the team decides on anything but the target.
         clearance_penalty: times each robot's closeness, subtracted (shaping; 0 = off).
-        closeness: (J,) each robot's ``max(0, 1 - gap / margin)`` (ground truth), in
-            [0, 1]; None means all 0 (not computed while ``clearance_penalty`` is 0).
+        clearance_margin_m: the gap (m) below which closeness is above 0.
+        gaps: (J,) each robot's ground-truth gap (m) to the nearest thing it can bump;
+            None means none is close (not computed while ``clearance_penalty`` is 0).
     """
 
     visible_fractions: np.ndarray
@@ -55,7 +56,8 @@ class RewardInputs:
     collision_penalty: float
     false_lock_penalty: float
     clearance_penalty: float = 0.0
-    closeness: np.ndarray | None = None
+    clearance_margin_m: float = 0.25
+    gaps: np.ndarray | None = None
 
 
 # ------------------------------------------------------------------ shared components
@@ -85,11 +87,11 @@ def collision_penalty(x: RewardInputs) -> float:
 
 
 def clearance_terms(x: RewardInputs) -> np.ndarray:
-    """Each robot's clearance shaping term, ``clearance_penalty * closeness`` (J,), to
-    subtract."""
-    if x.closeness is None or x.clearance_penalty == 0.0:
+    """Each robot's clearance shaping term (J,), to subtract: ``clearance_penalty`` times
+    its closeness ``max(0, 1 - gap / clearance_margin_m)``, in [0, 1]."""
+    if x.gaps is None or x.clearance_penalty == 0.0:
         return np.zeros(len(x.collided))
-    return x.clearance_penalty * x.closeness
+    return x.clearance_penalty * np.clip(1.0 - x.gaps / x.clearance_margin_m, 0.0, 1.0)
 
 
 def own_vote_terms(x: RewardInputs) -> np.ndarray:

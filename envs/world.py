@@ -145,7 +145,7 @@ class World:
             v = float(commands[j, 0]) * cfg.max_speed_mps
             w = float(commands[j, 1]) * cfg.max_turn_rate_radps
             nx, ny, nyaw = unicycle_step(x, y, yaw, v, w, cfg.dt_s)
-            others = np.vstack([objects, self.robot_circles(skip=j)])
+            others = self._bumpable_circles(objects, j)
             if (nx, ny) != (x, y) and circle_collides(
                 nx, ny, cfg.robot_radius_m, self.static, others
             ):
@@ -157,19 +157,18 @@ class World:
     def robot_gaps(self) -> np.ndarray:
         """Each robot's ground-truth gap (3,): distance from its edge to the nearest wall,
         obstacle, solid object or teammate (``circle_gap``; for rewards, not observations)."""
-        objects = self.object_circles()
+        objects, r = self.object_circles(), self.cfg.robot_radius_m
         return np.array(
             [
-                circle_gap(
-                    x,
-                    y,
-                    self.cfg.robot_radius_m,
-                    self.static,
-                    np.vstack([objects, self.robot_circles(skip=j)]),
-                )
+                circle_gap(x, y, r, self.static, self._bumpable_circles(objects, j))
                 for j, (x, y, _) in enumerate(self.robot_poses)
             ]
         )
+
+    def _bumpable_circles(self, objects: np.ndarray, j: int) -> np.ndarray:
+        """The circles robot ``j`` can bump besides the static obstacles: ``objects``
+        (``object_circles()``) and its teammates, rows (x, y, radius)."""
+        return np.vstack([objects, self.robot_circles(skip=j)])
 
     def set_robot_pose(self, j: int, x: float, y: float, yaw: float) -> None:
         """Place robot ``j`` directly (no collision check; for data generation and tests)."""

@@ -93,9 +93,10 @@ def test_contribution_mode_false_lock_is_shared_by_thirds():
 
 
 def test_clearance_shaping_in_every_mode():
-    # closeness [0.5, 0, 0.25] times 0.25: own terms [0.125, 0, 0.0625], sum 0.1875
-    closeness = np.array([0.5, 0.0, 0.25])
-    x = inputs(clearance_penalty=0.25, closeness=closeness)
+    # gaps [0.25, 0.75, 0.375] at margin 0.5: closeness max(0, 1 - gap / 0.5) = [0.5, 0,
+    # 0.25]; times 0.25: own terms [0.125, 0, 0.0625], sum 0.1875
+    gaps = np.array([0.25, 0.75, 0.375])
+    x = inputs(clearance_penalty=0.25, clearance_margin_m=0.5, gaps=gaps)
     components, own = rewards("contribution", x)
     assert own.tolist() == [0.125, 0.125, -0.0625]  # [0.25, 0.125, 0] minus own terms
     assert components["clearance_penalty"] == -0.1875 and components["total"] == 0.1875
@@ -103,9 +104,9 @@ def test_clearance_shaping_in_every_mode():
     assert own.tolist() == [0.1875] * 3
     _, own = rewards("visibility", x)  # 0.125 minus the sum
     assert own.tolist() == [-0.0625] * 3
-    # off: the closeness plays no part, and without it nothing is subtracted either
+    # off: the gaps play no part, and without them nothing is subtracted either
     for mode in REWARD_MODES:
-        c_on, own_on = rewards(mode, inputs(closeness=closeness))
+        c_on, own_on = rewards(mode, inputs(clearance_margin_m=0.5, gaps=gaps))
         c_off, own_off = rewards(mode, inputs())
         assert c_on == c_off and own_on.tolist() == own_off.tolist()
         assert c_off["clearance_penalty"] == 0.0
