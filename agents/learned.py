@@ -22,7 +22,8 @@ not used at evaluation). A policy trained with ``--frame-stack K`` (the metadata
 ``frame_stack``, 1 when absent) sees the last ``K`` inputs of its stream side by side,
 oldest first, zeros before the episode's first (then normalised, with statistics of that
 stacked input), as SB3's ``VecFrameStack`` gives them in training: :class:`LearnedPolicy`
-keeps that history per robot and clears it on ``reset``.
+keeps that history per robot and clears it on ``reset``. The metadata's ``speed_range``
+(``full`` when absent) says how the action becomes the command (``agents.actions``).
 
 The metadata's ``env_overrides`` always hold ``paint_floor`` as read: metadata written before
 it was recorded has none and means False (the rendered floor), so the example above builds
@@ -54,6 +55,7 @@ from typing import Any
 import numpy as np
 
 import envs
+from agents.actions import check_speed_range, to_commands
 from agents.residual import (
     DEFAULT_RESIDUAL_SCALE,
     HeuristicPrior,
@@ -101,12 +103,14 @@ def policy_meta(
     algorithm: str = "PPO",
     normalize: str = "none",
     frame_stack: int = 1,
+    speed_range: str = "full",
 ) -> dict[str, Any]:
     """The ``policy_meta.json`` content for a policy trained by ``algorithm`` (one of
     :data:`ALGORITHMS`) in ``mode`` on ``scenario`` (with ``prior``: see ``agents.residual``;
     ``normalize``: one of :data:`NORMALIZATIONS`; ``frame_stack``: the inputs it sees at
-    once, see the module docstring)."""
+    once, see the module docstring; ``speed_range``: see ``agents.actions``)."""
     check_choice("mode", mode, MODES)
+    check_speed_range(speed_range, prior)
     check_choice("algorithm", algorithm, ALGORITHMS)
     check_choice("normalize", normalize, NORMALIZATIONS)
     check_frame_stack("frame_stack", frame_stack)
@@ -116,6 +120,7 @@ def policy_meta(
         "algorithm": algorithm,
         "normalize": normalize,
         "frame_stack": int(frame_stack),
+        "speed_range": speed_range,
         "mode": mode,
         "scenario": scenario,
         "agents": list(envs.AGENTS),
@@ -203,8 +208,10 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
     meta.setdefault("prior", "none")  # written before priors existed
     meta.setdefault("residual_scale", DEFAULT_RESIDUAL_SCALE)
     meta.setdefault("prior_options", {})  # written before prior options existed
+    meta.setdefault("speed_range", "full")  # written before speed ranges existed
     try:
         check_prior(meta["prior"], meta["residual_scale"], meta.get("mode"), meta["prior_options"])
+        check_speed_range(meta["speed_range"], meta["prior"])
     except ValueError as exc:
         problems.append(str(exc))
     if problems:
@@ -349,6 +356,8 @@ class LearnedPolicy:
         self._history: dict[str, np.ndarray] = {}
         self.agents = list(envs.AGENTS)
         self.prior_name = str(self.meta.get("prior", "none"))
+        self.speed_range = self.meta.get("speed_range", "full")
+        check_speed_range(self.speed_range, self.prior_name)
         scale = self.meta.get("residual_scale", DEFAULT_RESIDUAL_SCALE)
         options = self.meta.get("prior_options") or {}
         check_prior(self.prior_name, scale, mode, options)
@@ -394,10 +403,10 @@ class LearnedPolicy:
         if self.normalizer is not None:  # (normalize_obs reads the statistics only)
             batch = self.normalizer.normalize_obs(batch)
         actions, _ = self.model.predict(batch, deterministic=True)
-        return np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
+        return to_commands(actions, self.speed_range)  # (clipped to [-1, 1])
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """One float32 ``(speed, turn)`` in ``[-1, 1]`` per agent in ``observations``."""
+        """One float32 ``(speed, turn)`` command in ``[-1, 1]`` per agent in ``observations``."""
         if self.mode == "shared":
             names: Sequence[str] = list(observations)
             if not names:

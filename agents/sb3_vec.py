@@ -49,9 +49,11 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvIndices,
     VecEnvObs,
     VecEnvStepReturn,
+    VecEnvWrapper,
 )
 
 import envs
+from agents.actions import check_speed_range, to_commands
 from agents.residual import DEFAULT_RESIDUAL_SCALE
 from agents.vec_worker import WORKER_COMMANDS, EnvFactory, GroupRunner, worker
 from common.checks import check_choice
@@ -400,4 +402,24 @@ class MultiRobotVecEnv(VecEnv):
             pass
 
 
-__all__ = ["EnvFactory", "MultiRobotVecEnv"]
+class SpeedRangeVecEnv(VecEnvWrapper):
+    """A training VecEnv (shared streams or central) whose actions reach the robots through
+    ``agents.actions.to_commands(actions, speed_range)``: the learner keeps its ``[-1, 1]``
+    actions (SAC's replay buffer stores those), the env gets the commands."""
+
+    def __init__(self, venv: VecEnv, speed_range: str) -> None:
+        check_speed_range(speed_range)
+        super().__init__(venv)
+        self.speed_range = speed_range
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self.venv.step_async(to_commands(actions, self.speed_range))
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()
+
+    def reset(self) -> VecEnvObs:
+        return self.venv.reset()
+
+
+__all__ = ["EnvFactory", "MultiRobotVecEnv", "SpeedRangeVecEnv"]

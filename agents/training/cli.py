@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import envs
+from agents.actions import SPEED_RANGES
 from agents.registry import parse_options
 from agents.residual import PRIORS
 from agents.training.config import (
@@ -174,6 +175,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="inputs the policy sees at once: its stream's last K observations, oldest "
         "first (SB3's VecFrameStack; a short memory, e.g. of an obstacle that left the "
         "camera's view), recorded in policy_meta.json (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--speed-range",
+        default=_default("speed_range"),
+        help=f"one of {', '.join(SPEED_RANGES)}: the speed action is the command, or "
+        "(a + 1) / 2 of it, so the robots never drive backwards where the camera sees "
+        "nothing (agents.actions; no --prior), recorded in policy_meta.json "
+        "(default: %(default)s)",
     )
     parser.add_argument(
         "--variant",

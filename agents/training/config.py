@@ -23,6 +23,7 @@ from typing import Any
 
 import envs
 from agents import learned
+from agents.actions import check_speed_range
 from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior, check_prior_options
 from agents.training.env_settings import (
     FLAGGED_ENV_FIELDS,
@@ -158,6 +159,7 @@ class TrainConfig:
     n_workers: int | None = None
     normalize: str = "none"
     frame_stack: int = 1
+    speed_range: str = "full"
     buffer_size: int | None = None
     learning_starts: int | None = None
     gradient_steps: int | None = None
@@ -306,6 +308,7 @@ class TrainConfig:
         if options and prior == "none":
             raise ValueError(f"--prior-option needs --prior heuristic, got --prior {prior}")
         check_prior(prior, self.residual_scale, mode)  # (the options are checked above)
+        check_speed_range(self.speed_range, prior, flag("speed_range"), flag("prior"))
         object.__setattr__(self, "prior_options", MappingProxyType(options))  # read-only
         if self.resume is not None:
             self._check_resume_meta()
@@ -342,6 +345,7 @@ class TrainConfig:
             "mode": meta["mode"],
             "normalize": meta["normalize"],
             "frame_stack": meta["frame_stack"],
+            "speed_range": meta["speed_range"],
         }
         for name, value in trained.items():
             if getattr(self, name) != value:

@@ -22,6 +22,7 @@ from typing import Any
 import envs
 from agents import learned
 from agents.central import CentralTrackingEnv
+from agents.actions import check_speed_range
 from agents.residual import DEFAULT_RESIDUAL_SCALE, check_prior
 from agents.training.callbacks import EvalLog, make_periodic_callback, save_model, sb3_evaluator
 from agents.training.config import (
@@ -49,15 +50,18 @@ def make_training_env(
     n_workers: int | None = None,
     prior_options: Mapping[str, Any] | None = None,
     variants: Sequence[Mapping[str, Any]] = (),
+    speed_range: str = "full",
 ) -> Any:
     """The VecEnv for ``mode`` (wrapped in SB3's ``VecMonitor`` for episode statistics);
-    ``prior`` (shared mode only) makes actions residuals on the heuristic; ``n_workers``
+    ``prior`` (shared mode only) makes actions residuals on the heuristic; ``speed_range``
+    maps them to commands (``agents.actions``, under a prior ``full`` only); ``n_workers``
     (shared mode only) runs the copies on that many worker processes; ``variants`` (shared
     mode only) are scene variants across the copies (``MultiRobotVecEnv``)."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    from agents.sb3_vec import MultiRobotVecEnv
+    from agents.sb3_vec import MultiRobotVecEnv, SpeedRangeVecEnv
 
+    check_speed_range(speed_range, prior)
     if mode == "shared":
         venv = MultiRobotVecEnv(
             scenario,
@@ -87,6 +91,8 @@ def make_training_env(
         else:
             venv = DummyVecEnv(factories)
         venv.seed(seed)
+    if speed_range != "full":
+        venv = SpeedRangeVecEnv(venv, speed_range)
     return VecMonitor(venv)
 
 
@@ -282,6 +288,7 @@ def train(
         algorithm=c.algorithm,
         normalize=c.normalize,
         frame_stack=c.frame_stack,
+        speed_range=c.speed_range,
     )
 
     venv = make_training_env(
@@ -296,6 +303,7 @@ def train(
         n_workers=c.n_workers,
         prior_options=prior_options,
         variants=c.variants,
+        speed_range=c.speed_range,
     )
     if c.variants:  # (informational: the policy is evaluated on the run's own scene)
         meta["train_variants"] = [dict(v) for v in c.variants]
