@@ -5,8 +5,10 @@ values are the three robots' pairs, robot_0 first). With ``speed_range="full"`` 
 of every policy) the action is the env's command as it is, and a negative speed drives
 backwards, where the forward camera sees nothing. With ``"forward"`` the speed value ``a``
 commands ``(a + 1) / 2``: the robot can stop, turn in place and drive forward at any speed,
-never backwards; the turn is unchanged. A policy trained with ``agents.train --speed-range
-forward`` learned through this mapping (``agents.sb3_vec.SpeedRangeVecEnv`` sits between
+never backwards. With ``"no-reverse"`` it commands ``max(0, a)``: the full range with
+backing replaced by standing still (half the actions stop the robot, as half of the full
+range's do not drive it forward). The turn is unchanged. A policy trained with
+``agents.train --speed-range forward`` (or ``no-reverse``) learned through this mapping (``agents.sb3_vec.SpeedRangeVecEnv`` sits between
 the network and the env), records it in ``policy_meta.json`` and is evaluated through it
 (``agents.learned.LearnedPolicy``), in the env's own action space: the env, its reward and
 the heuristic it is compared with are the same.
@@ -15,6 +17,9 @@ the heuristic it is compared with are the same.
     >>> to_commands(np.array([[-1.0, 0.5], [0.2, -1.0]]), "forward")
     array([[ 0. ,  0.5],
            [ 0.6, -1. ]], dtype=float32)
+    >>> to_commands(np.array([[-1.0, 0.5], [0.2, -1.0]]), "no-reverse")
+    array([[ 0. ,  0.5],
+           [ 0.2, -1. ]], dtype=float32)
 
 A residual (``--prior heuristic``) corrects the heuristic's full-range command, so it keeps
 ``"full"``.
@@ -30,9 +35,9 @@ import numpy as np
 
 from common.checks import check_choice
 
-SPEED_RANGES = ("full", "forward")
-"""``--speed-range``: the speed action is the command (``full``), or ``(a + 1) / 2`` of it,
-never backwards (``forward``)."""
+SPEED_RANGES = ("full", "forward", "no-reverse")
+"""``--speed-range``: the speed action ``a`` commands ``a`` (``full``), ``(a + 1) / 2``
+(``forward``) or ``max(0, a)`` (``no-reverse``)."""
 
 
 def check_speed_range(
@@ -51,7 +56,8 @@ def check_speed_range(
 
 def to_commands(actions: Any, speed_range: str) -> np.ndarray:
     """The commands for ``actions`` (last axis: ``(speed, turn)`` pairs), clipped to
-    ``[-1, 1]``, as float32; under ``"forward"`` every pair's speed is ``(a + 1) / 2``."""
+    ``[-1, 1]``, as float32; every pair's speed ``a`` is ``(a + 1) / 2`` under ``"forward"``,
+    ``max(0, a)`` under ``"no-reverse"``."""
     check_speed_range(speed_range)
     commands = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
     if commands.ndim == 0 or commands.shape[-1] % 2:
@@ -60,6 +66,8 @@ def to_commands(actions: Any, speed_range: str) -> np.ndarray:
         )
     if speed_range == "forward":
         commands[..., 0::2] = (commands[..., 0::2] + np.float32(1.0)) * np.float32(0.5)
+    elif speed_range == "no-reverse":
+        commands[..., 0::2] = np.maximum(commands[..., 0::2], np.float32(0.0))
     return commands
 
 

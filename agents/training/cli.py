@@ -179,9 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--speed-range",
         default=_default("speed_range"),
-        help=f"one of {', '.join(SPEED_RANGES)}: the speed action is the command, or "
-        "(a + 1) / 2 of it, so the robots never drive backwards where the camera sees "
-        "nothing (agents.actions; no --prior), recorded in policy_meta.json "
+        help=f"one of {', '.join(SPEED_RANGES)}: the speed action a commands a, "
+        "(a + 1) / 2 or max(0, a); the last two never drive backwards where the camera "
+        "sees nothing (agents.actions; no --prior), recorded in policy_meta.json "
         "(default: %(default)s)",
     )
     parser.add_argument(

@@ -1,4 +1,5 @@
-"""--speed-range forward: the speed action a commands (a + 1) / 2, never backwards. What the
+"""--speed-range forward / no-reverse: the speed action a commands (a + 1) / 2 / max(0, a),
+never backwards. What the
 env gets in training must be what the learned policy commands at evaluation; the setting
 is recorded in policy_meta.json, checked on resume and refused with a prior."""
 
@@ -26,6 +27,8 @@ def test_commands_by_hand():
     want = np.array([[0.0, 0.5], [0.5, -1.0], [0.6, 0.3], [1.0, 0.0]], np.float32)
     np.testing.assert_allclose(to_commands(actions, "forward"), want, atol=1e-7)
     np.testing.assert_array_equal(to_commands(actions, "full"), actions)
+    want = np.array([[0.0, 0.5], [0.0, -1.0], [0.2, 0.3], [1.0, 0.0]], np.float32)
+    np.testing.assert_array_equal(to_commands(actions, "no-reverse"), want)
     # A central action: the speeds are every pair's first value; out-of-range values clip.
     joint = np.array([[-3.0, 2.0, 0.0, 0.1, 0.5, -0.2]], np.float32)
     np.testing.assert_allclose(
@@ -34,17 +37,23 @@ def test_commands_by_hand():
     np.testing.assert_array_equal(
         to_commands(joint, "full"), np.array([[-1.0, 1.0, 0.0, 0.1, 0.5, -0.2]], np.float32)
     )
+    np.testing.assert_array_equal(
+        to_commands(joint, "no-reverse"),
+        np.array([[0.0, 1.0, 0.0, 0.1, 0.5, -0.2]], np.float32),
+    )
     assert to_commands(actions, "forward").dtype == np.float32
     np.testing.assert_array_equal(actions[0], [-1.0, 0.5])  # (the input is not changed)
 
 
 def test_bad_ranges_shapes_and_a_prior_are_refused():
-    with pytest.raises(ValueError, match=r"speed_range must be one of \['full', 'forward'\], got 'back'"):
+    with pytest.raises(ValueError, match=r"speed_range must be one of \['full', 'forward', 'no-reverse'\], got 'back'"):
         to_commands(np.zeros(2), "back")
     with pytest.raises(ValueError, match=r"end in \(speed, turn\) pairs, got shape \(3,\)"):
         to_commands(np.zeros(3), "forward")
     with pytest.raises(ValueError, match="speed_range forward needs prior none"):
         check_speed_range("forward", "heuristic")
+    with pytest.raises(ValueError, match="speed_range no-reverse needs prior none"):
+        check_speed_range("no-reverse", "heuristic")
     check_speed_range("full", "heuristic")
 
 
@@ -88,7 +97,7 @@ def test_the_training_wrapper_steps_the_env_with_the_commands():
         plain.close()
 
 
-@pytest.mark.parametrize("speed_range", ["full", "forward"])
+@pytest.mark.parametrize("speed_range", ["full", "forward", "no-reverse"])
 def test_the_training_env_of_a_forward_run_does_not_back(speed_range):
     venv = make_training_env(
         "shared", "clear", 1, 0, {"max_cycles": 4}, subprocess=False, speed_range=speed_range
@@ -100,7 +109,7 @@ def test_the_training_env_of_a_forward_run_does_not_back(speed_range):
     finally:
         venv.close()
     moved = np.abs(after - before).max(axis=1)
-    if speed_range == "forward":  # speed action -1 is the command 0: nobody moves
+    if speed_range != "full":  # speed action -1 is the command 0: nobody moves
         np.testing.assert_array_equal(moved, 0.0)
     else:  # full backwards
         assert moved.min() > 0.0
@@ -200,7 +209,7 @@ def test_old_metadata_means_full_and_a_bad_range_is_refused(forward_run, tmp_pat
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"speed_range": "back"}, r"--speed-range must be one of \['full', 'forward'\], got 'back'"),
+        ({"speed_range": "back"}, r"--speed-range must be one of \['full', 'forward', 'no-reverse'\], got 'back'"),
         (
             {"speed_range": "forward", "prior": "heuristic"},
             "--speed-range forward needs --prior none .* got --prior heuristic",
