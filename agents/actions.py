@@ -8,8 +8,9 @@ commands ``(a + 1) / 2``: the robot can stop, turn in place and drive forward at
 never backwards. With ``"no-reverse"`` it commands ``max(0, a)``: the full range with
 backing replaced by standing still (half the actions stop the robot, as half of the full
 range's do not drive it forward). The turn is unchanged. A policy trained with
-``agents.train --speed-range forward`` (or ``no-reverse``) learned through this mapping (``agents.sb3_vec.SpeedRangeVecEnv`` sits between
-the network and the env), records it in ``policy_meta.json`` and is evaluated through it
+``agents.train --speed-range forward`` (or ``no-reverse``) learned through this mapping
+(``agents.sb3_vec.SpeedRangeVecEnv`` sits between the network and the env), records it in
+``policy_meta.json`` and is evaluated through it
 (``agents.learned.LearnedPolicy``), in the env's own action space: the env, its reward and
 the heuristic it is compared with are the same.
 
@@ -61,9 +62,7 @@ def to_commands(actions: Any, speed_range: str) -> np.ndarray:
     check_speed_range(speed_range)
     commands = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
     if commands.ndim == 0 or commands.shape[-1] % 2:
-        raise ValueError(
-            f"actions must end in (speed, turn) pairs, got shape {commands.shape}"
-        )
+        raise ValueError(f"actions must end in (speed, turn) pairs, got shape {commands.shape}")
     if speed_range == "forward":
         commands[..., 0::2] = (commands[..., 0::2] + np.float32(1.0)) * np.float32(0.5)
     elif speed_range == "no-reverse":

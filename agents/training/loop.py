@@ -21,8 +21,8 @@ from typing import Any
 
 import envs
 from agents import learned
-from agents.central import CentralTrackingEnv
 from agents.actions import check_speed_range
+from agents.central import CentralTrackingEnv
 from agents.residual import DEFAULT_RESIDUAL_SCALE, check_prior
 from agents.training.callbacks import EvalLog, make_periodic_callback, save_model, sb3_evaluator
 from agents.training.config import (

@@ -46,7 +46,8 @@ def test_commands_by_hand():
 
 
 def test_bad_ranges_shapes_and_a_prior_are_refused():
-    with pytest.raises(ValueError, match=r"speed_range must be one of \['full', 'forward', 'no-reverse'\], got 'back'"):
+    allowed = r"\['full', 'forward', 'no-reverse'\]"
+    with pytest.raises(ValueError, match=rf"speed_range must be one of {allowed}, got 'back'"):
         to_commands(np.zeros(2), "back")
     with pytest.raises(ValueError, match=r"end in \(speed, turn\) pairs, got shape \(3,\)"):
         to_commands(np.zeros(3), "forward")
@@ -176,7 +177,8 @@ def test_a_forward_run_records_its_range_and_never_backs(forward_run):
         raw, _ = policy.model.predict(batch, deterministic=True)
         commands = policy.act(obs)
         for j, a in enumerate(env.agents):
-            np.testing.assert_allclose(commands[a][0], (np.clip(raw[j, 0], -1, 1) + 1) / 2, atol=1e-6)
+            want = (np.clip(raw[j, 0], -1, 1) + 1) / 2
+            np.testing.assert_allclose(commands[a][0], want, atol=1e-6)
             speeds.append(commands[a][0])
         obs, *_ = env.step(commands)
     assert min(speeds) >= 0.0
@@ -209,7 +211,10 @@ def test_old_metadata_means_full_and_a_bad_range_is_refused(forward_run, tmp_pat
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"speed_range": "back"}, r"--speed-range must be one of \['full', 'forward', 'no-reverse'\], got 'back'"),
+        (
+            {"speed_range": "back"},
+            r"--speed-range must be one of \['full', 'forward', 'no-reverse'\], got 'back'",
+        ),
         (
             {"speed_range": "forward", "prior": "heuristic"},
             "--speed-range forward needs --prior none .* got --prior heuristic",
