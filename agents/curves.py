@@ -334,7 +334,7 @@ def curves_figure(
         for handle, text in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(text, handle)
     if handles:
-        where = {"loc": "outside lower center", "ncols": min(len(handles), 4)}
+        where = {"loc": "outside lower center", "ncols": min(len(handles), 3)}
         fig.legend(list(handles.values()), list(handles), fontsize="small", **where)
     fig.suptitle(title if title is not None else "Learning curves")
     return fig
