@@ -10,9 +10,9 @@ backing replaced by standing still (half the actions stop the robot, as half of 
 range's do not drive it forward). The turn is unchanged. A policy trained with
 ``agents.train --speed-range forward`` (or ``no-reverse``) learned through this mapping
 (``agents.sb3_vec.SpeedRangeVecEnv`` sits between the network and the env), records it in
-``policy_meta.json`` and is evaluated through it
-(``agents.learned.LearnedPolicy``), in the env's own action space: the env, its reward and
-the heuristic it is compared with are the same.
+``policy_meta.json`` and is evaluated through it (``agents.learned.LearnedPolicy``), in the
+env's own action space: the env, its reward and the heuristic it is compared with are the
+same.
 
     >>> import numpy as np
     >>> to_commands(np.array([[-1.0, 0.5], [0.2, -1.0]]), "forward")
@@ -45,7 +45,7 @@ def check_speed_range(
     speed_range: Any, prior: str = "none", name: str = "speed_range", prior_name: str = "prior"
 ) -> None:
     """Raise ``ValueError`` naming ``speed_range`` (as ``name``) unless it is one of
-    :data:`SPEED_RANGES`, and when it is ``"forward"`` with a ``prior`` (named
+    :data:`SPEED_RANGES`, and when it is not ``"full"`` with a ``prior`` (named
     ``prior_name``) other than ``"none"``."""
     check_choice(name, speed_range, SPEED_RANGES)
     if speed_range != "full" and prior != "none":

@@ -1,7 +1,7 @@
 """--speed-range forward / no-reverse: the speed action a commands (a + 1) / 2 / max(0, a),
-never backwards. What the
-env gets in training must be what the learned policy commands at evaluation; the setting
-is recorded in policy_meta.json, checked on resume and refused with a prior."""
+never backwards. What the env gets in training must be what the learned policy commands at
+evaluation; the setting is recorded in policy_meta.json, checked on resume and refused with
+a prior."""
 
 import json
 from pathlib import Path
