@@ -16,6 +16,7 @@ from agents.training.callbacks import evaluate_learned
 from agents.training.config import TrainConfig
 from agents.training.loop import train
 from envs.observations import SIZE as OBS_SIZE
+from tests.agents.helpers import TINY_SAC_RUN, last_logged_v, read_meta_as_written
 
 
 class _Counting(gymnasium.Env):
@@ -95,19 +96,7 @@ def test_the_input_size_and_statistics_shape_follow_the_stack():
 
 
 # A stacked SAC run: 1 copy of 3 streams on clear, 8-step episodes.
-RUN = dict(
-    scenario="clear",
-    n_envs=1,
-    max_cycles=8,
-    algo="sac",
-    normalize="obs",
-    frame_stack=2,
-    buffer_size=999,
-    learning_starts=24,
-    eval_every=0,
-    eval_episodes=1,
-    checkpoint_every=0,
-)
+RUN = dict(TINY_SAC_RUN, normalize="obs", frame_stack=2)
 
 
 @pytest.fixture(scope="module")
@@ -125,9 +114,7 @@ def test_a_stacked_run_records_the_stack_and_evaluates_as_it_trained(stacked_run
     assert policy.model.observation_space.shape == (2 * OBS_SIZE,)
     assert policy.normalizer.obs_rms.mean.shape == (2 * OBS_SIZE,)
     figures = evaluate_learned(policy, "clear", meta["env_overrides"], episodes=1)
-    with (out / "eval_log.csv").open() as f:
-        last = f.read().splitlines()[-1].split(",")
-    assert float(last[1]) == pytest.approx(figures["mean_V"], abs=1e-12)
+    assert last_logged_v(out) == pytest.approx(figures["mean_V"], abs=1e-12)
 
 
 def test_a_resume_needs_the_same_stack_and_goes_on(stacked_run, tmp_path):
@@ -143,14 +130,11 @@ def test_a_resume_needs_the_same_stack_and_goes_on(stacked_run, tmp_path):
 def test_old_metadata_means_one_frame_and_a_bad_stack_is_refused(stacked_run, tmp_path):
     meta_path = Path(stacked_run.out) / "policy_meta.json"
     meta = json.loads(meta_path.read_text())
-    (tmp_path / "model.zip").write_bytes(b"")
     del meta["frame_stack"]
-    (tmp_path / "policy_meta.json").write_text(json.dumps(meta))
-    assert learned.read_policy_meta(tmp_path / "model.zip")["frame_stack"] == 1
+    assert read_meta_as_written(tmp_path, meta)["frame_stack"] == 1
     meta["frame_stack"] = 2.5
-    (tmp_path / "policy_meta.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="frame_stack must be an integer in \\[1, 16\\], got 2.5"):
-        learned.read_policy_meta(tmp_path / "model.zip")
+        read_meta_as_written(tmp_path, meta)
 
 
 @pytest.mark.parametrize(

@@ -20,6 +20,7 @@ from agents.training.config import TrainConfig
 from agents.training.loop import make_training_env, train
 from envs.observations import INDEX
 from envs.observations import SIZE as OBS_SIZE
+from tests.agents.helpers import TINY_SAC_RUN, last_logged_v, read_meta_as_written
 
 
 def test_commands_by_hand():
@@ -142,18 +143,7 @@ def test_the_learned_policy_commands_through_its_range():
 
 
 # A forward SAC run: 1 copy of 3 streams on clear, 8-step episodes.
-RUN = dict(
-    scenario="clear",
-    n_envs=1,
-    max_cycles=8,
-    algo="sac",
-    speed_range="forward",
-    buffer_size=999,
-    learning_starts=24,
-    eval_every=0,
-    eval_episodes=1,
-    checkpoint_every=0,
-)
+RUN = dict(TINY_SAC_RUN, speed_range="forward")
 
 
 @pytest.fixture(scope="module")
@@ -182,10 +172,8 @@ def test_a_forward_run_records_its_range_and_never_backs(forward_run):
             speeds.append(commands[a][0])
         obs, *_ = env.step(commands)
     assert min(speeds) >= 0.0
-    with (out / "eval_log.csv").open() as f:
-        last = f.read().splitlines()[-1].split(",")
     figures = evaluate_learned(policy, "clear", meta["env_overrides"], episodes=1)
-    assert float(last[1]) == pytest.approx(figures["mean_V"], abs=1e-12)
+    assert last_logged_v(out) == pytest.approx(figures["mean_V"], abs=1e-12)
 
 
 def test_a_resume_needs_the_same_range(forward_run, tmp_path):
@@ -198,14 +186,11 @@ def test_a_resume_needs_the_same_range(forward_run, tmp_path):
 
 def test_old_metadata_means_full_and_a_bad_range_is_refused(forward_run, tmp_path):
     meta = json.loads((Path(forward_run.out) / "policy_meta.json").read_text())
-    (tmp_path / "model.zip").write_bytes(b"")
     del meta["speed_range"]
-    (tmp_path / "policy_meta.json").write_text(json.dumps(meta))
-    assert learned.read_policy_meta(tmp_path / "model.zip")["speed_range"] == "full"
+    assert read_meta_as_written(tmp_path, meta)["speed_range"] == "full"
     meta["speed_range"] = "sideways"
-    (tmp_path / "policy_meta.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="speed_range must be one of .* got 'sideways'"):
-        learned.read_policy_meta(tmp_path / "model.zip")
+        read_meta_as_written(tmp_path, meta)
 
 
 @pytest.mark.parametrize(
