@@ -181,8 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=_default("speed_range"),
         help=f"one of {', '.join(SPEED_RANGES)}: the speed action a commands a, "
         "(a + 1) / 2 or max(0, a); the last two never drive backwards where the camera "
-        "sees nothing (agents.actions; no --prior), recorded in policy_meta.json "
-        "(default: %(default)s)",
+        "sees nothing (agents.actions; no --prior), recorded in policy_meta.json; a --resume "
+        "may change it, SAC then starting with an empty replay buffer (default: %(default)s)",
     )
     parser.add_argument(
         "--variant",

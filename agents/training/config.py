@@ -345,7 +345,6 @@ class TrainConfig:
             "mode": meta["mode"],
             "normalize": meta["normalize"],
             "frame_stack": meta["frame_stack"],
-            "speed_range": meta["speed_range"],
         }
         for name, value in trained.items():
             if getattr(self, name) != value:

@@ -136,10 +136,21 @@ def make_logger(out: Path, tensorboard: bool | str | Path, algorithm: str, resum
     return Logger(str(logs), [make_output_format("csv", str(logs)), *events.output_formats])
 
 
-def _resume_replay_buffer(model: Any, resume: str | Path, num_envs: int) -> str:
-    """Load the replay buffer saved beside the SAC checkpoint ``resume``, if there is one;
-    return what was done (for ``config.json``)."""
+def _resume_replay_buffer(model: Any, resume: str | Path, num_envs: int, speed_range: str) -> str:
+    """Load the replay buffer saved beside the SAC checkpoint ``resume``, if there is one
+    and its actions commanded what they command now (the same ``speed_range``; a stage that
+    changes it starts with an empty buffer); return what was done (for ``config.json``)."""
     path = learned.replay_buffer_path(resume)
+    meta = Path(resume).with_name(learned.META_NAME)
+    trained = learned.read_policy_meta(resume)["speed_range"] if meta.is_file() else speed_range
+    if trained != speed_range:
+        warnings.warn(
+            f"--resume {str(resume)!r} was trained with {flag('speed_range')} {trained}: its "
+            f"replay buffer's actions commanded other speeds, so SAC starts this "
+            f"{flag('speed_range')} {speed_range} stage with an empty buffer",
+            stacklevel=2,
+        )
+        return f"empty (collected with {flag('speed_range')} {trained})"
     if not path.is_file():
         warnings.warn(
             f"--resume {str(resume)!r}: no replay buffer {path.name} beside it; SAC starts "
@@ -319,7 +330,7 @@ def train(
             model = learned.load_model(c.resume, c.algorithm, env=venv)
             model.set_random_seed(c.seed)
             if c.algo == "sac":
-                replay_buffer = _resume_replay_buffer(model, c.resume, num_envs)
+                replay_buffer = _resume_replay_buffer(model, c.resume, num_envs, c.speed_range)
         else:
             model = new_model(c, venv, hyper, n_steps)
         n_steps, batch_size = _update_sizes(model, c.algo)

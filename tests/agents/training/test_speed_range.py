@@ -1,7 +1,7 @@
 """--speed-range forward / no-reverse: the speed action a commands (a + 1) / 2 / max(0, a),
 never backwards. What the env gets in training must be what the learned policy commands at
-evaluation; the setting is recorded in policy_meta.json, checked on resume and refused with
-a prior."""
+evaluation; the setting is recorded in policy_meta.json, may change on resume (a stage that starts
+SAC's replay buffer afresh) and is refused with a prior."""
 
 import json
 from pathlib import Path
@@ -9,6 +9,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 import pytest
+from stable_baselines3.common.save_util import load_from_pkl
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import envs
@@ -176,12 +177,19 @@ def test_a_forward_run_records_its_range_and_never_backs(forward_run):
     assert last_logged_v(out) == pytest.approx(figures["mean_V"], abs=1e-12)
 
 
-def test_a_resume_needs_the_same_range(forward_run, tmp_path):
+def test_a_resume_may_change_the_range_and_then_starts_an_empty_buffer(forward_run, tmp_path):
+    """A curriculum stage (forward, then full): the stored actions commanded (a + 1) / 2,
+    which the new stage does not, so SAC does not learn from them."""
     model = Path(forward_run.out) / "model.zip"
-    with pytest.raises(
-        ValueError, match="was trained with --speed-range forward, but --speed-range is full"
-    ):
-        TrainConfig(30, out=tmp_path, resume=model, **{**RUN, "speed_range": "full"})
+    assert learned.replay_buffer_path(model).is_file()
+    options = {**RUN, "speed_range": "full", "eval_episodes": 0}
+    with pytest.warns(UserWarning, match="trained with --speed-range forward: its replay buffer"):
+        result = train(TrainConfig(30, out=tmp_path, resume=model, **options), progress_bar=False)
+    assert result.num_timesteps == 96 + 30
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["replay_buffer"] == "empty (collected with --speed-range forward)"
+    assert load_from_pkl(tmp_path / "model_replay_buffer.pkl").pos == 10  # the stage's own
+    assert learned.read_policy_meta(tmp_path / "model.zip")["speed_range"] == "full"
 
 
 def test_old_metadata_means_full_and_a_bad_range_is_refused(forward_run, tmp_path):
