@@ -124,8 +124,10 @@ def policy_meta(
         "mode": mode,
         "scenario": scenario,
         "agents": list(envs.AGENTS),
-        "obs_size": obs_table.SIZE,
-        "observation_fields": [f.name for f in obs_table.FIELDS],
+        "obs_size": obs_table.observation_size(obs_table.range_beams_of(env_overrides)),
+        "observation_fields": [
+            f.name for f in obs_table.observation_fields(obs_table.range_beams_of(env_overrides))
+        ],
         "action_size": 2,
         "env_overrides": dict(env_overrides),
         "prior": prior,
@@ -190,12 +192,14 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
         )
     if meta.get("agents") != list(envs.AGENTS):
         problems.append(f"agents must be {list(envs.AGENTS)}, got {meta.get('agents')!r}")
-    if meta.get("obs_size") != obs_table.SIZE:
+    beams = obs_table.range_beams_of(meta.get("env_overrides"))
+    if meta.get("obs_size") != obs_table.observation_size(beams):
         problems.append(
             f"obs_size is {meta.get('obs_size')!r} but this env's observation has "
-            f"{obs_table.SIZE} fields (retrain the policy)"
+            f"{obs_table.observation_size(beams)} fields with range_beams={beams} "
+            "(retrain the policy)"
         )
-    elif meta.get("observation_fields") != [f.name for f in obs_table.FIELDS]:
+    elif meta.get("observation_fields") != [f.name for f in obs_table.observation_fields(beams)]:
         problems.append(
             "observation_fields differ from this env's observation layout (retrain the policy)"
         )
@@ -300,9 +304,9 @@ def resolve_policy_path(path_or_name: str | Path) -> Path:
     return path
 
 
-def check_env(env: Any, agents: Sequence[str]) -> None:
+def check_env(env: Any, agents: Sequence[str], obs_size: int = obs_table.SIZE) -> None:
     """Raise a ``ValueError`` unless the parallel ``env`` has the robots ``agents`` a learned
-    policy was trained for and this env's observation size (an object without
+    policy was trained for and its observation size ``obs_size`` (an object without
     ``possible_agents`` is not checked)."""
     found = getattr(env, "possible_agents", None)
     if found is None:
@@ -312,9 +316,11 @@ def check_env(env: Any, agents: Sequence[str]) -> None:
             f"the policy was trained for agents {list(agents)}, the env has {list(found)}"
         )
     shape = tuple(env.observation_space(agents[0]).shape)
-    if shape != (obs_table.SIZE,):
+    if shape != (obs_size,):
+        beams = obs_size - obs_table.SIZE
+        ring = f" (a proximity ring of range_beams={beams})" if beams > 0 else ""
         raise ValueError(
-            f"the policy expects observations of shape ({obs_table.SIZE},), the env gives {shape}"
+            f"the policy expects observations of shape ({obs_size},){ring}, the env gives {shape}"
         )
 
 
@@ -363,7 +369,10 @@ class LearnedPolicy:
         check_prior(self.prior_name, scale, mode, options)
         self.prior = HeuristicPrior(scale, options) if self.prior_name == "heuristic" else None
         n = len(self.agents)
-        size = policy_obs_size(self.prior_name)
+        self.obs_size = obs_table.observation_size(
+            obs_table.range_beams_of(self.meta.get("env_overrides"))
+        )
+        size = policy_obs_size(self.prior_name, self.obs_size)
         frame = (size,) if mode == "shared" else (n * size,)
         want_obs = (self.frame_stack * frame[0],)
         want_act = (2,) if mode == "shared" else (2 * n,)
@@ -383,7 +392,7 @@ class LearnedPolicy:
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size the policy was trained on;
         start a new episode (the stacked inputs' history is cleared)."""
-        check_env(env, self.agents)
+        check_env(env, self.agents, self.obs_size)
         self._history = {}
         if self.prior is not None:
             self.prior.reset(env, seed=seed)

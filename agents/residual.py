@@ -82,9 +82,9 @@ def check_prior(prior: Any, residual_scale: Any, mode: Any = "shared", options: 
         raise ValueError(f"prior options need prior 'heuristic', got {prior!r}")
 
 
-def policy_obs_size(prior: str) -> int:
-    """Size of the network's input for ``prior``."""
-    return obs_table.SIZE + (len(PRIOR_FIELDS) if prior == "heuristic" else 0)
+def policy_obs_size(prior: str, env_obs_size: int = obs_table.SIZE) -> int:
+    """Size of the network's input for ``prior`` on observations of ``env_obs_size``."""
+    return env_obs_size + (len(PRIOR_FIELDS) if prior == "heuristic" else 0)
 
 
 def combine(prior: np.ndarray, residual: np.ndarray, scale: float) -> np.ndarray:
@@ -151,8 +151,8 @@ class PriorParallelEnv:
     ) -> None:
         self.env = env
         self.prior = HeuristicPrior(residual_scale, options)
-        size = policy_obs_size("heuristic")
         base = env.observation_space(env.possible_agents[0])
+        size = policy_obs_size("heuristic", base.shape[0])
         low = np.concatenate([base.low, -np.ones(len(PRIOR_FIELDS), np.float32)])
         high = np.concatenate([base.high, np.ones(len(PRIOR_FIELDS), np.float32)])
         self._observation_space = gymnasium.spaces.Box(low, high, (size,), np.float32)

@@ -34,6 +34,7 @@ from agents.registry import make_policy
 from agents.trace import TraceRecorder
 from common.checks import check_choice
 from envs.config import FUSION_MODES
+from envs.observations import sensor_overrides
 
 
 # ---------------------------------------------------------------------------- episode
@@ -156,6 +157,12 @@ class EvaluationRun:
             raise ValueError(
                 f"policy options {sorted(kwargs)} do not fit {policy_name!r}: {exc}"
             ) from None
+        # a learned policy's sensors (its observation's layout) unless the caller set them
+        meta = getattr(policy, "meta", None)
+        sensors = sensor_overrides(meta.get("env_overrides") if isinstance(meta, dict) else None)
+        sensors = {k: v for k, v in sensors.items() if k not in (env_overrides or {})}
+        if sensors:
+            config = config.replace(**sensors)
         render_mode = "rgb_array" if video_path is not None else None
         env = envs.parallel_env(config=config, render_mode=render_mode)
         return cls(

@@ -125,6 +125,12 @@ class EnvConfig:
     robot_radius_m: float = 0.15
     max_speed_mps: float = 0.6
     max_turn_rate_radps: float = 1.5
+    # Proximity ring (off by default): range_beams rays round each robot, the first along
+    # its heading, counter-clockwise; each reads the free distance from the robot's edge to
+    # the first thing it can bump, up to range_max_m (a sonar or bumper ring; appended to
+    # the observation, envs.observations).
+    range_beams: int = 0
+    range_max_m: float = 1.0
 
     # Forward camera on each robot. fov_deg is the vertical field of view.
     image_width: int = 128
@@ -219,6 +225,8 @@ class EnvConfig:
         _check_range("wall_height_m", self.wall_height_m, 0.1, 5.0)
         _check_range("robot_radius_m", self.robot_radius_m, 0.05, 0.5)
         _check_range("max_speed_mps", self.max_speed_mps, 0.0, 5.0, low_open=True)
+        _check_range("range_beams", self.range_beams, 0, 64, integer=True)
+        _check_range("range_max_m", self.range_max_m, 0.0, 10.0, low_open=True)
         _check_range("max_turn_rate_radps", self.max_turn_rate_radps, 0.0, 10.0, low_open=True)
         _check_range("image_width", self.image_width, 16, 1024, integer=True)
         _check_range("image_height", self.image_height, 16, 1024, integer=True)

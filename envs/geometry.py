@@ -85,6 +85,40 @@ def circle_gap(
     return float(np.concatenate(gaps).min())
 
 
+def ray_distances(
+    px: float, py: float, angles: np.ndarray, obstacles: Obstacles, others: np.ndarray
+) -> np.ndarray:
+    """Distance from (px, py) along each ray of world ``angles`` (radians) to the first
+    obstacle or circle of ``others`` (rows (x, y, radius)) it meets: 0 from inside a shape,
+    ``inf`` where a ray meets nothing. (len(angles),) float64."""
+    dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    hits = [np.full((len(angles), 1), np.inf)]
+    rects = obstacles.rects
+    if len(rects):
+        c, s = np.cos(rects[:, 4]), np.sin(rects[:, 4])
+        # the ray in each rectangle's own frame: origin (ox, oy), direction (ux, uy)
+        ox = c * (px - rects[:, 0]) + s * (py - rects[:, 1])
+        oy = -s * (px - rects[:, 0]) + c * (py - rects[:, 1])
+        near, far = [], []
+        for o, u, half in ((ox, c * dx + s * dy, rects[:, 2]), (oy, -s * dx + c * dy, rects[:, 3])):
+            u = np.where(np.abs(u) < 1e-12, 1e-12, u)  # (a ray along a face: no NaN)
+            t1, t2 = (-half - o) / u, (half - o) / u
+            near.append(np.minimum(t1, t2))
+            far.append(np.maximum(t1, t2))
+        t_in, t_out = np.maximum(*near), np.minimum(*far)
+        hits.append(np.where((t_out >= np.maximum(t_in, 0.0)), np.maximum(t_in, 0.0), np.inf))
+    for circles in (obstacles.circles, others):
+        if len(circles):
+            ex, ey = px - circles[:, 0], py - circles[:, 1]
+            b = dx * ex + dy * ey
+            disc = b * b - (ex * ex + ey * ey - circles[:, 2] ** 2)
+            root = np.sqrt(np.maximum(disc, 0.0))
+            t_out = -b + root
+            hit = (disc >= 0.0) & (t_out >= 0.0)
+            hits.append(np.where(hit, np.maximum(-b - root, 0.0), np.inf))
+    return np.concatenate(hits, axis=1).min(axis=1)
+
+
 def unicycle_step(
     x: float, y: float, yaw: float, speed_mps: float, turn_radps: float, dt_s: float
 ) -> tuple[float, float, float]:

@@ -11,9 +11,9 @@ camera images through the fusion state.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -103,6 +103,53 @@ LOW = np.array([f.low for f in FIELDS], dtype=np.float32)
 HIGH = np.array([f.high for f in FIELDS], dtype=np.float32)
 
 
+def range_fields(range_beams: int) -> tuple[Field, ...]:
+    """The proximity ring's fields (``EnvConfig.range_beams``), appended after ``FIELDS``."""
+    return tuple(
+        Field(
+            f"range_{k}",
+            0,
+            1,
+            f"free distance along beam {k} of {range_beams} ({360 * k / range_beams:g} degrees "
+            "counter-clockwise from the heading) / range_max_m, from the robot's proximity ring",
+        )
+        for k in range(range_beams)
+    )
+
+
+def observation_fields(range_beams: int = 0) -> tuple[Field, ...]:
+    """Every field of an observation row of an env with ``range_beams`` (0: ``FIELDS``)."""
+    return FIELDS + range_fields(range_beams)
+
+
+def observation_size(range_beams: int = 0) -> int:
+    """Length of an observation row of an env with ``range_beams``."""
+    return SIZE + range_beams
+
+
+def range_beams_of(env_overrides: object) -> int:
+    """The proximity ring's beams in a policy's ``env_overrides`` (``EnvConfig`` fields it
+    was trained with); 0 without a ring or without readable overrides."""
+    beams = env_overrides.get("range_beams", 0) if isinstance(env_overrides, Mapping) else 0
+    return beams if isinstance(beams, int) and not isinstance(beams, bool) else 0
+
+
+def sensor_overrides(env_overrides: object) -> dict[str, Any]:
+    """The ``EnvConfig`` fields among ``env_overrides`` that shape the observation (the
+    proximity ring's ``range_beams`` and ``range_max_m``), so that a policy is evaluated
+    with the sensors it was trained with; empty without a ring."""
+    if not range_beams_of(env_overrides):
+        return {}
+    assert isinstance(env_overrides, Mapping)  # (range_beams_of checked it)
+    return {k: env_overrides[k] for k in ("range_beams", "range_max_m") if k in env_overrides}
+
+
+def observation_bounds(range_beams: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 of an observation row of an env with ``range_beams``."""
+    pad = np.zeros(range_beams, dtype=np.float32)
+    return np.concatenate([LOW, pad]), np.concatenate([HIGH, pad + 1.0])
+
+
 # Robot j's teammates 1 and 2 (the other robots in index order, of three) and their
 # columns per quantity; the columns of a box (visible, cx, cy, w, h), for "box" and "cand".
 _MATES = [[m for m in range(3) if m != j] for j in range(3)]
@@ -124,9 +171,11 @@ def observation_rows(
     fused: FusionOutput,
     measurements: Sequence[FrameMeasurement],
     decided_boxes: Sequence[tuple[float, float, float, float] | None],
+    ranges: np.ndarray | None = None,
 ) -> np.ndarray:
     """Every robot's observation row, all three robots at once: (3, SIZE) float32, clipped
-    to ``LOW``/``HIGH``; robot ``j``'s row is row ``j``.
+    to ``LOW``/``HIGH``, then the proximity ring's columns when ``ranges`` is given (3,
+    ``observation_size(range_beams)``); robot ``j``'s row is row ``j``.
 
     Args:
         cfg: the env's config (arena and image sizes, the observations' scales).
@@ -137,6 +186,8 @@ def observation_rows(
         fused: the team fusion's output of the step.
         measurements: each robot's perception of the step (boxes, scores, tracker).
         decided_boxes: each robot's box on the decided region, or None.
+        ranges: (3, range_beams) the proximity ring's readings in metres
+            (``envs.world.World.range_scan``), or None without a ring.
 
     The rows are filled as plain floats (IEEE double, the operations of the array formulas
     in the same order; ``math``'s cos, sin and atan2 and the C library's hypot, as numpy's)
@@ -213,7 +264,10 @@ def observation_rows(
         rows.append(row)
     v = np.array(rows, dtype=np.float32)
     np.clip(v, LOW, HIGH, out=v)
-    return v
+    if ranges is None:
+        return v
+    ring = np.clip(np.asarray(ranges, dtype=np.float64) / cfg.range_max_m, 0.0, 1.0)
+    return np.hstack([v, ring.astype(np.float32)])
 
 
 def _box_fields(row: list[float], prefix: str, box, width: int, height: int) -> None:
@@ -231,6 +285,11 @@ def markdown_table() -> str:
     lines = ["| index | field | range | meaning |", "|---|---|---|---|"]
     for i, f in enumerate(FIELDS):
         lines.append(f"| {i} | `{f.name}` | [{f.low:g}, {f.high:g}] | {f.doc} |")
+    lines.append(
+        f"| {SIZE}.. | `range_0`.. | [0, 1] | only with `EnvConfig.range_beams` > 0 (off by "
+        "default): the proximity ring, one field per beam, the first along the heading, "
+        "counter-clockwise; free distance from the robot's edge / `range_max_m` |"
+    )
     return "\n".join(lines)
 
 

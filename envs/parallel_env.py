@@ -76,9 +76,9 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._action_space = {
             a: gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents
         }
+        low, high = obs_table.observation_bounds(self.config.range_beams)
         self._observation_space = {
-            a: gymnasium.spaces.Box(obs_table.LOW, obs_table.HIGH, dtype=np.float32)
-            for a in self.possible_agents
+            a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents
         }
         self._sensing = TeamSensing(self.config)  # before the world: no leak on error
         self._world = World(self.config)
@@ -245,6 +245,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
             sensed.fused,
             sensed.measurements,
             [sensed.decided_box(j) for j in range(NUM_ROBOTS)],
+            self._world.range_scan() if self.config.range_beams else None,
         )
         return {agent: rows[j] for j, agent in enumerate(self.possible_agents)}
 

@@ -18,7 +18,7 @@ from envs.bodies import base_height, make_box, make_object, make_robot
 from envs.camera import Camera
 from envs.config import EnvConfig
 from envs.floor import FloorPainter
-from envs.geometry import Obstacles, circle_collides, circle_gap, unicycle_step
+from envs.geometry import Obstacles, circle_collides, circle_gap, ray_distances, unicycle_step
 from envs.layout import (
     CAR_BODY_TOP_M,
     CAR_CABIN_TOP_M,
@@ -164,6 +164,22 @@ class World:
                 for j, (x, y, _) in enumerate(self.robot_poses)
             ]
         )
+
+    def range_scan(self) -> np.ndarray:
+        """Each robot's proximity ring (3, ``range_beams``): the free distance along each
+        beam from the robot's edge to the first thing it can bump (walls, obstacles, solid
+        objects, teammates), capped at ``range_max_m``; beam ``k`` points ``k * 360 /
+        range_beams`` degrees counter-clockwise from the heading. A sensor of the robot
+        (like its camera, simulated from the scene), not a reading of the scene's state."""
+        cfg = self.cfg
+        n = cfg.range_beams
+        offsets = 2.0 * np.pi * np.arange(n) / n
+        objects, r = self.object_circles(), cfg.robot_radius_m
+        rows = []
+        for j, (x, y, yaw) in enumerate(self.robot_poses):
+            d = ray_distances(x, y, yaw + offsets, self.static, self._bumpable_circles(objects, j))
+            rows.append(np.clip(d - r, 0.0, cfg.range_max_m))
+        return np.array(rows).reshape(NUM_ROBOTS, n)
 
     def _bumpable_circles(self, objects: np.ndarray, j: int) -> np.ndarray:
         """The circles robot ``j`` can bump besides the static obstacles: ``objects``

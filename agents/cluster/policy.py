@@ -118,12 +118,12 @@ def read_checkpoint_meta(checkpoint: Path) -> dict[str, Any]:
     return meta
 
 
-def load_module(checkpoint: Path) -> Any:
+def load_module(checkpoint: Path, obs_size: int = obs_table.SIZE) -> Any:
     """The shared RLModule of ``checkpoint``, in inference mode.
 
     Raises:
         ValueError: The module's files are missing or cannot be loaded (a damaged
-            checkpoint), or its spaces are not this env's.
+            checkpoint), or its spaces are not this env's (observations of ``obs_size``).
     """
     from ray.rllib.core.rl_module.rl_module import RLModule
 
@@ -138,10 +138,10 @@ def load_module(checkpoint: Path) -> Any:
         ) from None
     obs_shape = tuple(getattr(module.observation_space, "shape", ()) or ())
     act_shape = tuple(getattr(module.action_space, "shape", ()) or ())
-    if obs_shape != (obs_table.SIZE,) or act_shape != (2,):
+    if obs_shape != (obs_size,) or act_shape != (2,):
         raise ValueError(
             f"{checkpoint} is a module for observations {obs_shape} and actions {act_shape}, "
-            f"this env has ({obs_table.SIZE},) and (2,): a checkpoint of another env"
+            f"this env has ({obs_size},) and (2,): a checkpoint of another env"
         )
     module.eval()
     return module
@@ -160,10 +160,12 @@ class RllibPolicy:
         self.module = module
         self.meta = dict(meta or {})
         self.agents = list(envs.AGENTS)
+        beams = obs_table.range_beams_of(self.meta.get("env_overrides"))
+        self.obs_size = obs_table.observation_size(beams)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size of the policy."""
-        learned.check_env(env, self.agents)
+        learned.check_env(env, self.agents, self.obs_size)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """One float32 ``(speed, turn)`` in ``[-1, 1]`` per agent in ``observations``."""
@@ -194,7 +196,8 @@ def load_rllib_policy(path: str | Path) -> RllibPolicy:
     checkpoint = resolve_checkpoint(path)
     meta = read_checkpoint_meta(checkpoint)
     require_ray()
-    return RllibPolicy(load_module(checkpoint), meta)
+    beams = obs_table.range_beams_of(meta.get("env_overrides"))
+    return RllibPolicy(load_module(checkpoint, obs_table.observation_size(beams)), meta)
 
 
 __all__ = [
