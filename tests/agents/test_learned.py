@@ -137,16 +137,19 @@ def test_metadata_without_a_floor_reads_as_the_rendered_one(old_pretrained):
 
 
 def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
-    """pretrained-scratch: SAC, no prior, 4 stacked observations, statistics applied before
-    the network (the first action of an episode equals the deterministic SAC action on the
-    hand-normalised input: three zero frames, then the observation)."""
+    """pretrained-scratch: SAC, no prior, 4 stacked observations with an 8-beam proximity
+    ring, statistics applied before the network (the first action of an episode equals the
+    deterministic SAC action on the hand-normalised input: three zero frames, then the
+    observation)."""
     policy = learned.load_learned_policy("pretrained-scratch")
     meta = policy.meta
     assert (meta["algorithm"], meta["normalize"], meta["prior"]) == ("SAC", "obs", "none")
     assert meta["frame_stack"] == 4 and meta["env_overrides"]["collision_penalty"] == 0.3
+    assert meta["env_overrides"]["range_beams"] == 8
     assert policy.normalizer is not None and policy.prior is None
     rng = np.random.default_rng(3)
-    size = envs.observations.SIZE
+    size = envs.observations.SIZE + 8
+    assert policy.obs_size == size
     obs = {a: rng.uniform(-1, 1, size).astype(np.float32) for a in envs.AGENTS}
     policy.reset(None)
     actions = policy.act(obs)
