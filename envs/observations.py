@@ -5,7 +5,9 @@ The table is the documentation (``docs/OBSERVATIONS.md`` is generated from it by
 ``python -m envs.observations``) and the source of the observation space. Nothing here is
 ground truth: poses are the robot's own odometry and what teammates share; the free-space
 fields come from the robot's own camera image; every perception/fusion field comes from
-camera images through the fusion state.
+camera images through the fusion state; the optional proximity ring (``range_fields``,
+``EnvConfig.range_beams``) is the robot's own range sensor (``envs.world.World.range_scan``:
+free distances along fixed beams, no poses or identities).
 """
 
 from __future__ import annotations
@@ -138,9 +140,8 @@ def sensor_overrides(env_overrides: object) -> dict[str, Any]:
     """The ``EnvConfig`` fields among ``env_overrides`` that shape the observation (the
     proximity ring's ``range_beams`` and ``range_max_m``), so that a policy is evaluated
     with the sensors it was trained with; empty without a ring."""
-    if not range_beams_of(env_overrides):
+    if not isinstance(env_overrides, Mapping) or not range_beams_of(env_overrides):
         return {}
-    assert isinstance(env_overrides, Mapping)  # (range_beams_of checked it)
     return {k: env_overrides[k] for k in ("range_beams", "range_max_m") if k in env_overrides}
 
 
