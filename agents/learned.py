@@ -115,6 +115,7 @@ def policy_meta(
     check_choice("normalize", normalize, NORMALIZATIONS)
     check_frame_stack("frame_stack", frame_stack)
     check_prior(prior, residual_scale, mode, prior_options)
+    beams = obs_table.range_beams_of(env_overrides)  # (the proximity ring's columns)
     return {
         "format": META_FORMAT,
         "algorithm": algorithm,
@@ -124,10 +125,8 @@ def policy_meta(
         "mode": mode,
         "scenario": scenario,
         "agents": list(envs.AGENTS),
-        "obs_size": obs_table.observation_size(obs_table.range_beams_of(env_overrides)),
-        "observation_fields": [
-            f.name for f in obs_table.observation_fields(obs_table.range_beams_of(env_overrides))
-        ],
+        "obs_size": obs_table.observation_size(beams),
+        "observation_fields": [f.name for f in obs_table.observation_fields(beams)],
         "action_size": 2,
         "env_overrides": dict(env_overrides),
         "prior": prior,
@@ -369,9 +368,8 @@ class LearnedPolicy:
         check_prior(self.prior_name, scale, mode, options)
         self.prior = HeuristicPrior(scale, options) if self.prior_name == "heuristic" else None
         n = len(self.agents)
-        self.obs_size = obs_table.observation_size(
-            obs_table.range_beams_of(self.meta.get("env_overrides"))
-        )
+        # the env's observation size (read_policy_meta checked it against the ring)
+        self.obs_size = int(self.meta.get("obs_size", obs_table.SIZE))
         size = policy_obs_size(self.prior_name, self.obs_size)
         frame = (size,) if mode == "shared" else (n * size,)
         want_obs = (self.frame_stack * frame[0],)

@@ -160,8 +160,7 @@ class RllibPolicy:
         self.module = module
         self.meta = dict(meta or {})
         self.agents = list(envs.AGENTS)
-        beams = obs_table.range_beams_of(self.meta.get("env_overrides"))
-        self.obs_size = obs_table.observation_size(beams)
+        self.obs_size = int(self.meta.get("obs_size", obs_table.SIZE))  # (checked in the meta)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size of the policy."""
@@ -196,8 +195,7 @@ def load_rllib_policy(path: str | Path) -> RllibPolicy:
     checkpoint = resolve_checkpoint(path)
     meta = read_checkpoint_meta(checkpoint)
     require_ray()
-    beams = obs_table.range_beams_of(meta.get("env_overrides"))
-    return RllibPolicy(load_module(checkpoint, obs_table.observation_size(beams)), meta)
+    return RllibPolicy(load_module(checkpoint, meta["obs_size"]), meta)
 
 
 __all__ = [

@@ -3,6 +3,7 @@
 import numpy as np
 
 import envs
+from envs.geometry import Obstacles
 
 
 def rollout(env, steps, seed, policy_seed=123):
@@ -16,6 +17,17 @@ def rollout(env, steps, seed, policy_seed=123):
         obs, rew, _, _, infos = env.step(actions)
         out.append((obs, rew, infos))
     return out
+
+
+def random_scene(rng):
+    """Three oriented rectangles and two discs (static obstacles) and two circles of
+    ``others`` (moving bodies) within 2.6 m of the origin, drawn from ``rng``."""
+    rects = np.column_stack(
+        [rng.uniform(-2, 2, (3, 2)), rng.uniform(0.1, 0.6, (3, 2)), rng.uniform(0, 3, 3)]
+    )
+    circles = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.4, 2)])
+    others = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.3, 2)])
+    return Obstacles(rects, circles), others
 
 
 def same(a, b):

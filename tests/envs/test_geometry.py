@@ -9,6 +9,7 @@ from envs.geometry import (
     circle_rect_distance,
     unicycle_step,
 )
+from tests.envs.helpers import random_scene
 
 
 def test_unicycle_straight_and_arc():
@@ -52,12 +53,7 @@ def test_circle_gap_is_negative_exactly_where_circle_collides():
     """Differential check on random scenes: the gap's sign is the collision test's."""
     rng = np.random.default_rng(5)
     for _ in range(300):
-        rects = np.column_stack(
-            [rng.uniform(-2, 2, (3, 2)), rng.uniform(0.1, 0.6, (3, 2)), rng.uniform(0, 3, 3)]
-        )
-        circles = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.4, 2)])
-        others = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.3, 2)])
-        obs = Obstacles(rects, circles)
+        obs, others = random_scene(rng)
         x, y = rng.uniform(-2.5, 2.5, 2)
         gap = circle_gap(x, y, 0.15, obs, others)
         assert (gap < 0) == circle_collides(x, y, 0.15, obs, others)

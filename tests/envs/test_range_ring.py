@@ -10,6 +10,7 @@ from envs import observations as obs_table
 from envs.geometry import Obstacles, circle_collides, ray_distances
 from envs.layout import FIXED_LIGHT, Layout
 from envs.world import World
+from tests.envs.helpers import random_scene
 from tests.envs.test_world import _target
 
 RECT = np.array([[0.0, 0.0, 1.0, 0.5, 0.0]])  # 2 m x 1 m round the origin
@@ -45,19 +46,16 @@ def test_ray_distances_agree_with_a_point_test_on_random_scenes():
     eps = 1e-6
     checked = 0
     for _ in range(200):
-        rects = np.column_stack(
-            [rng.uniform(-2, 2, (3, 2)), rng.uniform(0.1, 0.6, (3, 2)), rng.uniform(0, 3, 3)]
-        )
-        circles = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.4, 2)])
-        others = np.column_stack([rng.uniform(-2, 2, (2, 2)), rng.uniform(0.1, 0.3, 2)])
-        obs = Obstacles(rects, circles)
+        obs, others = random_scene(rng)
         x, y = rng.uniform(-2.5, 2.5, 2)
         if circle_collides(x, y, eps, obs, others):
             continue
         angles = rng.uniform(-np.pi, np.pi, 6)
         for a, d in zip(angles, ray_distances(x, y, angles, obs, others), strict=True):
-            if not np.isfinite(d):  # nothing ahead: the ray's far end (10 m) is free
-                assert not circle_collides(x + 10 * np.cos(a), y + 10 * np.sin(a), eps, obs)
+            if not np.isfinite(d):  # nothing ahead: every point of the ray to 6 m is free
+                for t in np.linspace(0.0, 6.0, 601):
+                    px, py = x + t * np.cos(a), y + t * np.sin(a)
+                    assert not circle_collides(px, py, eps, obs, others)
                 continue
             before, after = d - 1e-4, d + 1e-4
             assert not circle_collides(
