@@ -144,7 +144,7 @@ def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
     policy = learned.load_learned_policy("pretrained-scratch")
     meta = policy.meta
     assert (meta["algorithm"], meta["normalize"], meta["prior"]) == ("SAC", "obs", "none")
-    assert meta["frame_stack"] == 4 and meta["env_overrides"]["collision_penalty"] == 0.3
+    assert meta["frame_stack"] == 4 and meta["env_overrides"]["collision_penalty"] == 0.6
     assert meta["env_overrides"]["range_beams"] == 8
     assert policy.normalizer is not None and policy.prior is None
     rng = np.random.default_rng(3)
@@ -155,9 +155,13 @@ def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
     actions = policy.act(obs)
     rms = policy.normalizer.obs_rms
     clip = policy.normalizer.clip_obs
-    for agent in envs.AGENTS:
-        stacked = np.concatenate([np.zeros(3 * size, np.float32), obs[agent]])
-        by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
-        want, _ = policy.model.predict(by_hand.astype(np.float32), deterministic=True)
-        np.testing.assert_allclose(actions[agent], np.clip(want, -1, 1), atol=1e-6)
+    stacked = np.stack(
+        [np.concatenate([np.zeros(3 * size, np.float32), obs[a]]) for a in envs.AGENTS]
+    )
+    by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
+    # one batch of the three robots, as the policy predicts them (a batch of one may round
+    # differently in the last float32 digits)
+    want, _ = policy.model.predict(by_hand.astype(np.float32), deterministic=True)
+    for i, agent in enumerate(envs.AGENTS):
+        np.testing.assert_allclose(actions[agent], np.clip(want[i], -1, 1), atol=1e-6)
         assert actions[agent].dtype == np.float32 and np.all(np.abs(actions[agent]) <= 1)
