@@ -42,7 +42,9 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -275,6 +277,16 @@ def parse_hline(text: str) -> tuple[str, dict[str, float]]:
 
 
 # -------------------------------------------------------------------- plotting
+def series_style(k: int, n: int) -> tuple[Any, str]:
+    """The colour and line style of series ``k`` of ``n``, by position, the same on every
+    panel: matplotlib's ten default colours up to ten series, its twenty ``tab20`` colours
+    up to twenty, then the twenty again dashed, dotted and dash-dotted."""
+    if n <= 10:
+        return f"C{k}", "-"
+    styles = ("-", "--", ":", "-.")
+    return matplotlib.colormaps["tab20"](k % 20), styles[(k // 20) % len(styles)]
+
+
 def _draw(
     ax: Axes,
     series: Sequence[Curve | GroupCurve],
@@ -286,9 +298,9 @@ def _draw(
         x = s.robot_steps if x_name == "robot_steps" else s.hours
         if x is None:
             continue
-        colour = f"C{k % 10}"  # by position in series: one colour per run on every panel
+        colour, dashes = series_style(k, len(series))
         y = s.mean[metric] if isinstance(s, GroupCurve) else s.metrics[metric]
-        ax.plot(x, y, color=colour, marker=".", label=s.label)
+        ax.plot(x, y, color=colour, linestyle=dashes, marker=".", label=s.label)
         if isinstance(s, GroupCurve):
             n = len(s.members)
             band = f"{s.label}: min-max of {n} run{'s' * (n > 1)}"

@@ -15,6 +15,7 @@ from agents.curves import (
     parse_hline,
     plot_curves,
     read_curve,
+    series_style,
 )
 
 COLUMNS = ("timesteps", "mean_V", "team_accuracy", "mean_reward", "mean_return", "episodes")
@@ -61,6 +62,20 @@ def test_lines_are_the_csv_values_and_hours_are_seconds_over_3600(tmp_path):
     assert x.tolist() == [0.0, 0.5, 1.5] and y.tolist() == acc
     assert axes["team_accuracy/robot_steps"].get_xlabel() == "robot steps"
     assert axes["team_accuracy/hours"].get_xlabel() == "wall-clock hours"
+
+
+def test_every_run_of_a_crowded_figure_has_a_style_of_its_own(tmp_path):
+    """Up to 10 runs: the default colours C0..C9 (solid); 11..20: 20 distinct colours; past
+    20 the colours repeat with another line style, so no two runs look the same."""
+    assert [series_style(k, 10) for k in (0, 9)] == [("C0", "-"), ("C9", "-")]
+    runs = [
+        write_run(tmp_path, f"r{k}", [0, 4800], [0.1, 0.2], [0.5, 0.6], [0, 60]) for k in range(23)
+    ]
+    fig = curves_figure([read_curve(r, label=f"run {k}") for k, r in enumerate(runs)])
+    lines = axes_by_label(fig)["mean_V/robot_steps"].get_lines()
+    looks = {(tuple(ln.get_color()), ln.get_linestyle()) for ln in lines}
+    assert len(lines) == 23 and len(looks) == 23
+    assert len({tuple(ln.get_color()) for ln in lines}) == 20
 
 
 def test_robot_steps_follow_the_recorded_mode(tmp_path):
