@@ -7,7 +7,7 @@ Usage::
 
 A ``RUN`` is a run directory of ``python -m agents.train`` (holding ``eval_log.csv``) or a
 CSV path. Four panels: mean V (top) and team accuracy (bottom) against robot steps (left)
-and wall-clock hours (right), one colour per run or group.
+and wall-clock hours (right), one colour (:func:`series_style`) per run or group.
 
 - **Robot steps**: ``timesteps`` are SB3's, one per sample stream: a robot step in ``shared``
   mode, an env step (3 robot steps) in ``central`` mode. The mode is read from
@@ -15,16 +15,15 @@ and wall-clock hours (right), one colour per run or group.
   warning says the timesteps are taken as robot steps (``shared``, the training default).
 - **Hours**: the column :data:`WALL_TIME_COLUMN` (seconds) / 3600. Runs without it are left
   out of the hours panels (a warning); if none has it, only the robot-step panels are drawn.
-- **Groups** (``--group LABEL=RUN,...``, a ``RUN`` may be a quoted glob): the mean line and
-  min-max band of the runs, linearly interpolated onto the union of their robot-step grids
-  within the range all of them cover (no extrapolation; equal grids stay as they are); a
-  group's hours are the mean of its runs' interpolated hours. NaN stays NaN in the mean.
+- **Groups** (``--group LABEL=RUN,...``, a ``RUN`` may be a quoted glob): the runs' mean and
+  min-max band, interpolated onto the union of their robot-step grids within the range all
+  cover (no extrapolation); hours: the mean of the runs' interpolated hours; NaN stays NaN.
 - **Reference lines** (``--hline``): ``NAME=VALUE`` on every panel, ``NAME=V:VALUE,acc:VALUE``
   per metric (keys :data:`HLINE_KEYS`; one key alone draws it on that metric only).
 
-Usage errors (a missing run or file, a CSV without the needed columns or with a bad value,
-a bad ``--label``, ``--group``, ``--hline`` or ``--out``) exit with status 2 and a message
-naming the argument and the value. Drawn with matplotlib's Agg canvas (no display).
+Usage errors (a missing run or file, a CSV lacking a column or with a bad value, a bad
+``--label``, ``--group``, ``--hline`` or ``--out``) exit with status 2, naming the argument
+and the value. Drawn with matplotlib's Agg canvas (no display).
 
     >>> plot_curves(["runs/a"], "fig.png", groups={"prior": ["runs/p0", "runs/p1"]},
     ...             hlines={"heuristic": {"V": 0.619, "acc": 0.934}})
@@ -64,6 +63,7 @@ HLINE_KEYS = dict(V="mean_V", mean_V="mean_V", acc="team_accuracy", team_accurac
 """``--hline`` metric keys and the :data:`METRICS` column each stands for."""
 HLINE_FORMS = "NAME=VALUE or NAME=V:VALUE,acc:VALUE"
 HLINE_STYLES = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
+SERIES_STYLES = ("-", "--", ":", "-.")
 PathLike = str | Path
 
 
@@ -97,15 +97,13 @@ class GroupCurve:
 
 # --------------------------------------------------------------------- reading
 def robot_steps_per_timestep(mode: str) -> int:
-    """Robot steps in one SB3 timestep: 1 in ``shared`` mode (a stream is a robot), 3 in
-    ``central`` mode (a stream is the team)."""
+    """Robot steps in one SB3 timestep: 1 in ``shared`` mode, 3 in ``central`` (the team)."""
     return len(envs.AGENTS) // streams_per_copy(mode)
 
 
 def run_mode(directory: PathLike) -> str | None:
-    """The training mode recorded in ``directory`` (``config.json``'s ``args.mode``, else
-    ``policy_meta.json``'s ``mode``), or ``None`` when neither records one; a ``ValueError``
-    for a file that is not JSON or a mode not in ``agents.train``'s modes."""
+    """The mode in ``directory``'s ``config.json`` (``args.mode``), else ``policy_meta.json``,
+    else ``None``; a ``ValueError`` for a file that is not JSON or an unknown mode."""
     for name, keys in (("config.json", ("args", "mode")), ("policy_meta.json", ("mode",))):
         path = Path(directory) / name
         if not path.is_file():
@@ -143,13 +141,12 @@ def _number(where: str, line: int, column: str, text: str) -> float:
 
 
 def read_curve(path: PathLike, label: str | None = None, what: str = "RUN") -> Curve:
-    """Read the ``eval_log.csv`` of ``path`` (a run directory or a CSV path); ``label``
-    defaults to the run directory's name (or the CSV's stem), ``what`` is the argument
-    ``path`` came from, for the messages (``RUN``, ``--group 'X'``).
+    """Read the ``eval_log.csv`` of ``path`` (a run directory or a CSV); ``label`` defaults
+    to the directory's name (or the CSV's stem), ``what`` names ``path``'s argument.
 
     Raises:
-        ValueError: For a missing file or column, no rows, a value that is not a number, a
-            negative or fractional timestep or one logged twice, a bad mode in config.json.
+        ValueError: A missing file or column, no rows, a value not a number, a negative,
+            fractional or repeated timestep, a bad mode in config.json.
     """
     csv_path = _csv_path(path, what)
     where = f"{what} {str(csv_path)!r}"
@@ -197,9 +194,8 @@ def read_curve(path: PathLike, label: str | None = None, what: str = "RUN") -> C
 
 # ---------------------------------------------------------------------- groups
 def group_curves(label: str, curves: Sequence[Curve]) -> GroupCurve:
-    """The mean and min-max band of ``curves`` on the union of their robot-step grids
-    within the range they all cover (linear interpolation, none outside the data); a
-    ``ValueError`` for no curves or curves whose ranges do not overlap."""
+    """The mean and min-max band of ``curves`` on the union of their robot-step grids within
+    the range all cover (no extrapolation); a ``ValueError`` for none or no common range."""
     if not curves:
         raise ValueError(f"--group {label!r}: needs at least one run")
     start = max(c.robot_steps[0] for c in curves)
@@ -229,8 +225,7 @@ def hline_values(name: str, value: object) -> dict[str, float]:
     (every metric), a mapping or a sequence of pairs of :data:`HLINE_KEYS` and numbers.
 
     Raises:
-        ValueError: For an empty name, an unknown key, a metric given twice or a value that
-            is not a finite number.
+        ValueError: An empty name, an unknown key, a metric twice, a value not finite.
     """
     where = f"--hline {name!r}"
     if not isinstance(name, str) or not name.strip():
@@ -253,8 +248,7 @@ def hline_values(name: str, value: object) -> dict[str, float]:
 
 
 def parse_hline(text: str) -> tuple[str, dict[str, float]]:
-    """``--hline`` text (:data:`HLINE_FORMS`) as ``(name, value per metric)``; a
-    ``ValueError`` names the text and the allowed forms."""
+    """``--hline`` text (:data:`HLINE_FORMS`) as ``(name, value per metric)``."""
     name, sep, rest = (part.strip() for part in text.partition("="))
     if not sep or not name or not rest:
         raise ValueError(f"--hline {text!r}: expected {HLINE_FORMS}")
@@ -278,13 +272,10 @@ def parse_hline(text: str) -> tuple[str, dict[str, float]]:
 
 # -------------------------------------------------------------------- plotting
 def series_style(k: int, n: int) -> tuple[Any, str]:
-    """The colour and line style of series ``k`` of ``n``, by position, the same on every
-    panel: matplotlib's ten default colours up to ten series, its twenty ``tab20`` colours
-    up to twenty, then the twenty again dashed, dotted and dash-dotted."""
-    if n <= 10:
-        return f"C{k}", "-"
-    styles = ("-", "--", ":", "-.")
-    return matplotlib.colormaps["tab20"](k % 20), styles[(k // 20) % len(styles)]
+    """Series ``k`` of ``n``'s colour and line style, alike on every panel: ``C0``-``C9`` up
+    to ten series, else ``tab20``'s twenty colours, solid, then dashed, dotted, dash-dotted."""
+    colour = matplotlib.colormaps["tab20"](k % 20) if n > 10 else f"C{k}"
+    return colour, SERIES_STYLES[(k // 20) % len(SERIES_STYLES)]
 
 
 def _draw(
@@ -317,8 +308,7 @@ def curves_figure(
     hlines: Mapping[str, object] | None = None,
     title: str | None = None,
 ) -> Figure:
-    """The figure of :func:`plot_curves` (axes labelled ``"<metric>/robot_steps"`` and
-    ``"<metric>/hours"``, e.g. ``"mean_V/hours"``), warning about runs without hours."""
+    """The figure of :func:`plot_curves` (axes labelled e.g. ``"mean_V/hours"``)."""
     references = {name: hline_values(name, v) for name, v in (hlines or {}).items()}
     series = [*curves, *groups]
     no_hours = [s.label for s in series if s.hours is None]
@@ -503,6 +493,7 @@ __all__ = [
     "read_curve",
     "robot_steps_per_timestep",
     "run_mode",
+    "series_style",
 ]
 
 if __name__ == "__main__":
