@@ -303,6 +303,15 @@ def resolve_policy_path(path_or_name: str | Path) -> Path:
     return path
 
 
+def meta_obs_size(meta: Mapping[str, Any]) -> int:
+    """The env observation size of a policy with metadata ``meta``: its ``obs_size``
+    (:func:`read_policy_meta` checks it against the ring), else the size its proximity ring
+    in ``env_overrides`` gives (``obs_table.SIZE`` without one)."""
+    if "obs_size" in meta:
+        return int(meta["obs_size"])
+    return obs_table.observation_size(obs_table.range_beams_of(meta.get("env_overrides")))
+
+
 def check_env(env: Any, agents: Sequence[str], obs_size: int = obs_table.SIZE) -> None:
     """Raise a ``ValueError`` unless the parallel ``env`` has the robots ``agents`` a learned
     policy was trained for and its observation size ``obs_size`` (an object without
@@ -368,8 +377,7 @@ class LearnedPolicy:
         check_prior(self.prior_name, scale, mode, options)
         self.prior = HeuristicPrior(scale, options) if self.prior_name == "heuristic" else None
         n = len(self.agents)
-        # the env's observation size (read_policy_meta checked it against the ring)
-        self.obs_size = int(self.meta.get("obs_size", obs_table.SIZE))
+        self.obs_size = meta_obs_size(self.meta)
         size = policy_obs_size(self.prior_name, self.obs_size)
         frame = (size,) if mode == "shared" else (n * size,)
         want_obs = (self.frame_stack * frame[0],)
@@ -483,6 +491,7 @@ __all__ = [
     "normalizer_path",
     "policy_meta",
     "read_policy_meta",
+    "meta_obs_size",
     "replay_buffer_path",
     "resolve_policy_path",
     "write_policy_meta",

@@ -160,7 +160,7 @@ class RllibPolicy:
         self.module = module
         self.meta = dict(meta or {})
         self.agents = list(envs.AGENTS)
-        self.obs_size = int(self.meta.get("obs_size", obs_table.SIZE))  # (checked in the meta)
+        self.obs_size = learned.meta_obs_size(self.meta)
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size of the policy."""
@@ -195,7 +195,7 @@ def load_rllib_policy(path: str | Path) -> RllibPolicy:
     checkpoint = resolve_checkpoint(path)
     meta = read_checkpoint_meta(checkpoint)
     require_ray()
-    return RllibPolicy(load_module(checkpoint, meta["obs_size"]), meta)
+    return RllibPolicy(load_module(checkpoint, learned.meta_obs_size(meta)), meta)
 
 
 __all__ = [

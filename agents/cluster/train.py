@@ -348,7 +348,7 @@ def train(
 
         def policy() -> rllib_policy.RllibPolicy:
             module = algo.get_module(rllib_policy.MODULE_ID)
-            return rllib_policy.RllibPolicy(module, {})
+            return rllib_policy.RllibPolicy(module, {"env_overrides": overrides})
 
         evaluator = Evaluator(policy, c.scenario, overrides, c.eval_episodes, log, verbose, start_t)
         evaluator(t)

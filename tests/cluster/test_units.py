@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+import envs
 from agents import learned
 from agents.cluster import policy as rllib_policy
 from agents.cluster.connect import check_address
@@ -267,3 +268,16 @@ def test_module_of_another_env_is_refused(tmp_path):
     other.save_to_path(str(ckpt / rllib_policy.MODULE_PATH))
     with pytest.raises(ValueError, match=r"observations \(4,\).*a checkpoint of another env"):
         rllib_policy.load_rllib_policy(ckpt)
+
+
+def test_the_training_evaluator_policy_takes_the_runs_ring():
+    """An RLlib policy's observation size follows its metadata: the recorded obs_size, else
+    the proximity ring of its env_overrides (the trainer's own evaluator passes only those);
+    a ringed env is accepted with the ring and refused without it."""
+    ringed = envs.parallel_env("clear", max_cycles=2, range_beams=4)
+    policy = rllib_policy.RllibPolicy(object(), {"env_overrides": {"range_beams": 4}})
+    assert policy.obs_size == envs.observations.SIZE + 4 == learned.meta_obs_size({"obs_size": 52})
+    policy.reset(ringed)
+    with pytest.raises(ValueError, match=r"shape \(48,\).*gives \(52,\)"):
+        rllib_policy.RllibPolicy(object(), {}).reset(ringed)
+    ringed.close()
