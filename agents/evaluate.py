@@ -19,8 +19,9 @@ The floor is painted into the camera frames (``EnvConfig.paint_floor``, the defa
 ``--no-paint-floor`` renders it, giving TinyRenderer's exact frames (the env of every figure
 and policy from before painting became the default). A learned policy is evaluated in the
 env asked for here, as its training ``reward_mode`` and ``max_cycles`` are not applied
-either: ``--policy pretrained``, trained on the rendered floor (its ``policy_meta.json`` has
-no ``paint_floor``), runs on the painted floor unless ``--no-paint-floor`` is given.
+either: a policy trained on the rendered floor (or one whose ``policy_meta.json`` has no
+``paint_floor``, written before painting became the default) runs on the painted floor
+unless ``--no-paint-floor`` is given.
 
 ``--set NAME=VALUE`` (repeatable) sets an ``envs.EnvConfig`` field of the env, e.g.
 ``--set target_colour_rgb=0.1,0.3,0.85`` for a blue target car, with ``--model-dir`` the

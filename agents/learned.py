@@ -85,7 +85,7 @@ MAX_FRAME_STACK = 16
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 PRETRAINED_MODEL = PRETRAINED_DIR / "model.zip"
 SHIPPED: dict[str, Path] = {
-    "pretrained": PRETRAINED_MODEL,  # the residual on a tuned heuristic
+    "pretrained": PRETRAINED_MODEL,  # a SAC residual on the default heuristic
     "pretrained-scratch": PRETRAINED_DIR / "scratch" / "model.zip",  # no prior, no cloning
 }
 """The shipped policies by name (``agents/pretrained/``, package data)."""

@@ -11,6 +11,11 @@ from envs.observations import FREE_SECTORS, INDEX, SIZE
 
 AGENTS = ("robot_0", "robot_1", "robot_2")
 
+FORMAT1_PPO = Path(__file__).resolve().parent / "data" / "ppo_format1" / "model.zip"
+"""A PPO residual as ``agents.train`` wrote it before SAC, normalisation and the recorded
+floor (the ``pretrained`` shipped then, on the rendered floor): the archives users saved
+then must keep loading."""
+
 
 def make_obs(**fields):
     """An observation vector with the named fields set (own heading +x, free floor ahead

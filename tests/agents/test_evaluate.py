@@ -7,6 +7,7 @@ import pytest
 
 from agents.evaluate import EvaluationRun, evaluate, main, parse_policy_options
 from agents.metrics import METRIC_KEYS
+from tests.agents.helpers import FORMAT1_PPO
 
 TOP_KEYS = {
     "policy",
@@ -252,11 +253,13 @@ def test_the_floor_flags_reach_the_env_and_the_json(tmp_path, flags, painted, mo
 
 
 def test_a_learned_policy_runs_on_the_floor_asked_for_not_its_training_one():
-    # The shipped policy was trained on the rendered floor (none recorded: read as False);
+    # The format-1 archive was trained on the rendered floor (none recorded: read as False);
     # as its reward_mode, its env_overrides are not applied: the evaluation has the env
     # asked for.
     for overrides, painted in (({}, True), ({"paint_floor": False}, False)):
-        run = EvaluationRun.prepare("pretrained", "hard", progress=False, env_overrides=overrides)
+        run = EvaluationRun.prepare(
+            str(FORMAT1_PPO), "hard", progress=False, env_overrides=overrides
+        )
         try:
             assert run.policy.meta["env_overrides"]["paint_floor"] is False
             assert run.policy.meta["env_overrides"]["reward_mode"] != run.config.reward_mode

@@ -11,16 +11,17 @@ from stable_baselines3 import PPO
 
 import envs
 from agents import learned
+from tests.agents.helpers import FORMAT1_PPO
 
 
 @pytest.fixture()
 def old_pretrained(tmp_path):
-    """The shipped policy with its metadata as written before SAC and normalisation."""
+    """A format-1 PPO archive with its metadata as written before SAC and normalisation."""
     for name in ("model.zip", "policy_meta.json"):
-        shutil.copy(learned.PRETRAINED_DIR / name, tmp_path / name)
+        shutil.copy(FORMAT1_PPO.with_name(name), tmp_path / name)
     meta_path = tmp_path / "policy_meta.json"
     meta = json.loads(meta_path.read_text())
-    assert "normalize" not in meta  # (shipped before normalisation existed)
+    assert "normalize" not in meta  # (written before normalisation existed)
     del meta["algorithm"]
     meta_path.write_text(json.dumps(meta))
     return tmp_path / "model.zip"
@@ -30,7 +31,7 @@ def test_metadata_without_an_algorithm_loads_as_ppo_with_the_same_actions(old_pr
     meta = learned.read_policy_meta(old_pretrained)
     assert (meta["algorithm"], meta["normalize"]) == ("PPO", "none")
     old = learned.load_learned_policy(old_pretrained)
-    shipped = learned.load_learned_policy("pretrained")
+    recorded = learned.load_learned_policy(FORMAT1_PPO)
     assert isinstance(old.model, PPO) and old.normalizer is None
     rng = np.random.default_rng(0)
     obs = {a: rng.uniform(-1, 1, envs.observations.SIZE).astype(np.float32) for a in envs.AGENTS}
@@ -38,8 +39,8 @@ def test_metadata_without_an_algorithm_loads_as_ppo_with_the_same_actions(old_pr
     try:
         env.reset(seed=1)
         old.reset(env, seed=1)
-        shipped.reset(env, seed=1)
-        a, b = old.act(obs), shipped.act(obs)
+        recorded.reset(env, seed=1)
+        a, b = old.act(obs), recorded.act(obs)
     finally:
         env.close()
     for agent in envs.AGENTS:
@@ -113,13 +114,13 @@ def test_normalizer_errors_name_the_file_and_the_policy_checks_the_statistics(tm
     with pytest.raises(ValueError, match=r"one observation vector, got mean shape \(2, 2\)"):
         learned.load_normalizer(tmp_path / "matrix.npz")
 
-    model = learned.load_ppo(learned.PRETRAINED_MODEL)
-    meta = json.loads((learned.PRETRAINED_DIR / "policy_meta.json").read_text())
+    model = learned.load_ppo(FORMAT1_PPO)
+    meta = json.loads(FORMAT1_PPO.with_name("policy_meta.json").read_text())
     with pytest.raises(ValueError, match="normalize 'obs': pass its observation statistics"):
         learned.LearnedPolicy(model, "shared", {**meta, "normalize": "obs"})
     with pytest.raises(ValueError, match="normalize 'none': pass its observation statistics"):
         learned.LearnedPolicy(model, "shared", meta, normalizer=object())
-    # The shipped policy is a residual one: its input has the prior's 2 values appended.
+    # The archive is a residual one: its input has the prior's 2 values appended.
     stand_in = SimpleNamespace(obs_rms=SimpleNamespace(mean=np.zeros(envs.observations.SIZE)))
     with pytest.raises(ValueError, match=r"statistics have shape \(48,\), .* input \(50,\)"):
         learned.LearnedPolicy(model, "shared", {**meta, "normalize": "obs"}, stand_in)
@@ -128,7 +129,7 @@ def test_normalizer_errors_name_the_file_and_the_policy_checks_the_statistics(tm
 def test_metadata_without_a_floor_reads_as_the_rendered_one(old_pretrained):
     meta_path = old_pretrained.with_name("policy_meta.json")
     meta = json.loads(meta_path.read_text())
-    assert "paint_floor" not in meta["env_overrides"]  # (shipped before it was recorded)
+    assert "paint_floor" not in meta["env_overrides"]  # (written before it was recorded)
     read = learned.read_policy_meta(old_pretrained)
     assert read["env_overrides"] == {**meta["env_overrides"], "paint_floor": False}
     for paint in (True, False):  # a recorded floor is kept as it is
@@ -165,3 +166,40 @@ def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
     for i, agent in enumerate(envs.AGENTS):
         np.testing.assert_allclose(actions[agent], np.clip(want[i], -1, 1), atol=1e-6)
         assert actions[agent].dtype == np.float32 and np.all(np.abs(actions[agent]) <= 1)
+
+
+def test_the_shipped_pretrained_is_a_sac_residual_on_the_default_heuristic():
+    """pretrained: SAC on the default heuristic (no options), 4 stacked inputs of the
+    observation with the ring and the heuristic's command appended; its first command is
+    clip(heuristic + 0.5 * the SAC action on the hand-normalised input), and the network
+    moves it away from the heuristic's."""
+    from agents.registry import make_policy
+
+    policy = learned.load_learned_policy("pretrained")
+    meta = policy.meta
+    assert (meta["algorithm"], meta["normalize"], meta["prior"]) == ("SAC", "obs", "heuristic")
+    assert meta["prior_options"] == {} and meta["residual_scale"] == 0.5
+    assert meta["frame_stack"] == 4 and meta["env_overrides"]["range_beams"] == 8
+    env = envs.parallel_env("hard", max_cycles=3, range_beams=8)
+    try:
+        obs, _ = env.reset(seed=5)
+        policy.reset(env, seed=5)
+        heuristic = make_policy("heuristic")
+        heuristic.reset(env, seed=5)
+        prior = heuristic.act(obs)
+        actions = policy.act(obs)
+    finally:
+        env.close()
+    size = envs.observations.SIZE + 8 + 2
+    stacked = np.stack(
+        [np.concatenate([np.zeros(3 * size, np.float32), obs[a], prior[a]]) for a in envs.AGENTS]
+    )
+    rms, clip = policy.normalizer.obs_rms, policy.normalizer.clip_obs
+    by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
+    want, _ = policy.model.predict(by_hand.astype(np.float32), deterministic=True)
+    moved = 0.0
+    for i, agent in enumerate(envs.AGENTS):
+        expect = np.clip(prior[agent] + 0.5 * np.clip(want[i], -1, 1), -1, 1)
+        np.testing.assert_allclose(actions[agent], expect, atol=1e-6)
+        moved = max(moved, float(np.max(np.abs(actions[agent] - prior[agent]))))
+    assert moved > 0.01

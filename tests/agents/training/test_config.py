@@ -19,6 +19,7 @@ from agents.training.config import (
     TrainConfig,
     rollout_size,
 )
+from tests.agents.helpers import FORMAT1_PPO
 from tests.envs.helpers import relabelled_models
 
 
@@ -267,14 +268,14 @@ def test_resume_of_a_run_with_a_recorded_floor_needs_the_same(tmp_path):
         TrainConfig(10, out=tmp_path / "run", resume=bad)
 
 
-def test_the_shipped_policy_resumes_only_on_the_rendered_floor(tmp_path):
-    # agents/pretrained was trained before the floor was recorded (on the rendered one)
-    shipped = json.loads(learned.PRETRAINED_MODEL.with_name(learned.META_NAME).read_text())
-    assert "paint_floor" not in shipped["env_overrides"]
-    meta = learned.read_policy_meta(learned.PRETRAINED_MODEL)
+def test_an_archive_without_a_recorded_floor_resumes_only_on_the_rendered_one(tmp_path):
+    # the format-1 archive was trained before the floor was recorded (on the rendered one)
+    written = json.loads(FORMAT1_PPO.with_name(learned.META_NAME).read_text())
+    assert "paint_floor" not in written["env_overrides"]
+    meta = learned.read_policy_meta(FORMAT1_PPO)
     assert meta["env_overrides"]["paint_floor"] is False  # as read: the rendered floor
     same = dict(
-        resume=learned.PRETRAINED_MODEL,
+        resume=FORMAT1_PPO,
         prior="heuristic",
         prior_options=meta["prior_options"],
         residual_scale=meta["residual_scale"],
