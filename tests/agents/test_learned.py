@@ -137,6 +137,17 @@ def test_metadata_without_a_floor_reads_as_the_rendered_one(old_pretrained):
         assert learned.read_policy_meta(old_pretrained)["env_overrides"] == {"paint_floor": paint}
 
 
+def first_actions_by_hand(policy, inputs):
+    """The deterministic network actions of a 4-frame policy's first step: each input after
+    three zero frames, normalised by hand with the policy's statistics, predicted as one
+    batch of the three robots, as the policy predicts them (a batch of one may round
+    differently in the last float32 digits)."""
+    stacked = np.stack([np.concatenate([np.zeros(3 * x.size, np.float32), x]) for x in inputs])
+    rms, clip = policy.normalizer.obs_rms, policy.normalizer.clip_obs
+    by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
+    return policy.model.predict(by_hand.astype(np.float32), deterministic=True)[0]
+
+
 def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
     """pretrained-scratch: SAC, no prior, 4 stacked observations with an 8-beam proximity
     ring, statistics applied before the network (the first action of an episode equals the
@@ -154,15 +165,7 @@ def test_the_shipped_scratch_policy_is_sac_with_its_statistics():
     obs = {a: rng.uniform(-1, 1, size).astype(np.float32) for a in envs.AGENTS}
     policy.reset(None)
     actions = policy.act(obs)
-    rms = policy.normalizer.obs_rms
-    clip = policy.normalizer.clip_obs
-    stacked = np.stack(
-        [np.concatenate([np.zeros(3 * size, np.float32), obs[a]]) for a in envs.AGENTS]
-    )
-    by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
-    # one batch of the three robots, as the policy predicts them (a batch of one may round
-    # differently in the last float32 digits)
-    want, _ = policy.model.predict(by_hand.astype(np.float32), deterministic=True)
+    want = first_actions_by_hand(policy, [obs[a] for a in envs.AGENTS])
     for i, agent in enumerate(envs.AGENTS):
         np.testing.assert_allclose(actions[agent], np.clip(want[i], -1, 1), atol=1e-6)
         assert actions[agent].dtype == np.float32 and np.all(np.abs(actions[agent]) <= 1)
@@ -190,13 +193,9 @@ def test_the_shipped_pretrained_is_a_sac_residual_on_the_default_heuristic():
         actions = policy.act(obs)
     finally:
         env.close()
-    size = envs.observations.SIZE + 8 + 2
-    stacked = np.stack(
-        [np.concatenate([np.zeros(3 * size, np.float32), obs[a], prior[a]]) for a in envs.AGENTS]
-    )
-    rms, clip = policy.normalizer.obs_rms, policy.normalizer.clip_obs
-    by_hand = np.clip((stacked - rms.mean) / np.sqrt(rms.var + 1e-8), -clip, clip)
-    want, _ = policy.model.predict(by_hand.astype(np.float32), deterministic=True)
+    inputs = [np.concatenate([obs[a], prior[a]]) for a in envs.AGENTS]
+    assert inputs[0].size == envs.observations.SIZE + 8 + 2  # the ring, the prior's command
+    want = first_actions_by_hand(policy, inputs)
     moved = 0.0
     for i, agent in enumerate(envs.AGENTS):
         expect = np.clip(prior[agent] + 0.5 * np.clip(want[i], -1, 1), -1, 1)
