@@ -46,8 +46,9 @@ residual is applied on the env side); ``--init heuristic`` is PPO's only.
   (a tiny budget still gets one rollout that fits it).
 - ``sac`` (:data:`SAC_HYPERPARAMETERS`): ``MlpPolicy`` with an actor and two critics of two
   hidden layers of 64 units (ReLU), learning rate 3e-4, a replay buffer of 100,000
-  transitions (``--buffer-size``; about 400 bytes each, so ~40 MB in memory and in each
-  saved buffer), ``--learning-starts`` 1000 timesteps of uniform random actions first, then
+  transitions (``--buffer-size``; about 400 bytes each, K times that with ``--frame-stack
+  K``: ~40 MB, ~180 MB with 4 frames, in memory and in each saved buffer),
+  ``--learning-starts`` 1000 timesteps of uniform random actions first, then
   ``--gradient-steps`` 1 gradient step (batch 256) after every VecEnv step (one transition
   per stream: 6 with ``--n-envs 2`` in shared mode; a gradient step, ~10 ms on one core, is
   a fraction of such a VecEnv step, so the env still dominates), gamma 0.99, tau 0.005, an

@@ -250,8 +250,9 @@ def make_periodic_callback(
     ``checkpoint_every`` / ``eval_every`` timesteps (0: never); call its ``at_boundary()``
     once more after ``learn`` for the last update.
 
-    Only the latest checkpoint keeps its replay buffer (each holds the whole buffer: ~40 MB
-    for SAC's default 100,000 transitions); an older one is resumed with an empty buffer.
+    Only the latest checkpoint keeps its replay buffer (each holds the whole buffer: ~40 MB,
+    ~180 MB with 4 stacked frames, for SAC's default 100,000 transitions); an older one is
+    resumed with an empty buffer.
     """
     from stable_baselines3.common.callbacks import BaseCallback  # (SB3 imports torch: late)
 

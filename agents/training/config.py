@@ -66,7 +66,8 @@ PPO_HYPERPARAMETERS: dict[str, Any] = {
 
 SAC_HYPERPARAMETERS: dict[str, Any] = {
     "learning_rate": 3e-4,
-    "buffer_size": 100_000,  # ~400 bytes a transition (two 48-float observations): ~40 MB
+    # ~400 bytes a transition (two 48-float observations): ~40 MB; K times that, K frames
+    "buffer_size": 100_000,
     "learning_starts": 1_000,
     "batch_size": 256,
     "tau": 0.005,
