@@ -13,7 +13,9 @@ after each action; the observation of ``reset`` is an input, not a scored frame)
 
 The JSON holds the metrics pooled over all episodes (see ``agents.metrics.summarise``),
 ``policy``, ``scenario``, ``fusion``, ``episodes``, ``seed``, ``max_cycles``,
-``paint_floor`` and the ``per_episode`` rows; undefined figures are ``null``.
+``paint_floor``, the ``per_episode`` rows and ``versions``, the installed versions of the
+libraries that move the figures (``common.versions``; with ``--workers`` Ray's too);
+undefined figures are ``null``.
 
 The floor is painted into the camera frames (``EnvConfig.paint_floor``, the default);
 ``--no-paint-floor`` renders it, giving TinyRenderer's exact frames (the env of every figure
@@ -63,7 +65,7 @@ from rich.table import Table
 import envs
 from agents.metrics import METRIC_KEYS
 from agents.registry import parse_options, policy_names
-from agents.runner import EvaluationRun, check_arguments, evaluate, write_json
+from agents.runner import EvaluationRun, check_arguments, evaluate, write_result
 from agents.trace import FEATURE_NAMES, TraceRecorder
 from envs.config import FUSION_MODES, add_settings_flag, parse_settings
 
@@ -305,7 +307,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         except ValueError as exc:  # (a first-episode output asked for beside --workers)
             parser.error(str(exc))
     if args.json is not None:
-        write_json(args.json, result)
+        write_result(args.json, result, *(() if args.workers is None else ("ray",)))
     print_summary(result)
     return result
 

@@ -88,7 +88,7 @@ Outputs in ``--out``:
 
 - ``config.json``: every argument, the exact command line, the derived rollout sizes, the
   hyper-parameters, the env overrides and the installed versions of the learning,
-  simulation and perception libraries (``agents.training.loop.VERSIONED``);
+  simulation and perception libraries (``common.versions.VERSIONED``);
 - ``eval_log.csv``: the learning curve, one row per evaluation: ``timesteps``, ``mean_V``
   (mean voting confidence V over all evaluation steps), ``team_accuracy`` (fraction of the
   steps where some robot sees the target, ground-truth visible fraction > 0, in which the

@@ -15,9 +15,10 @@ warm-up of imports, caches and first allocations) to the end, and the slope of a
 of RSS against steps over those reports, in MB per 1000 steps. A leak shows as a slope that
 stays positive however long the run; allocator noise as a few steps that level off.
 
-``--json FILE`` writes the settings, the series and the summary figures. The floor is
-painted into the frames (``EnvConfig.paint_floor``, the env's default); ``--no-paint-floor``
-renders it, and the JSON's ``paint_floor`` says which.
+``--json FILE`` writes the settings, the series, the summary figures and the installed
+library versions (``common.versions``). The floor is painted into the frames
+(``EnvConfig.paint_floor``, the env's default); ``--no-paint-floor`` renders it, and the
+JSON's ``paint_floor`` says which.
 This is a script that prints figures, not a test.
 """
 
@@ -37,6 +38,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
+from common.versions import library_versions  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -163,7 +165,9 @@ def main(argv: list[str] | None = None) -> dict:
             f"{growth:+.1f} MB; linear fit slope {slope:+.3f} MB per 1000 steps"
         )
     if args.json is not None:
-        args.json.write_text(json.dumps(result, indent=2) + "\n")
+        args.json.write_text(
+            json.dumps({**result, "versions": library_versions()}, indent=2) + "\n"
+        )
         print(f"wrote {args.json}")
     return result
 

@@ -55,8 +55,8 @@ from agents.training.env_settings import (
     read_only_settings,
     training_env_overrides,
 )
-from agents.training.loop import VERSIONED, library_versions
 from common.checks import check_choice, check_number
+from common.versions import VERSIONED, library_versions
 from envs.config import REWARD_MODES
 
 RESTART_TIMEOUT_S = 300.0

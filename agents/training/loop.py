@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import sys
 import time
 import warnings
@@ -35,6 +34,7 @@ from agents.training.config import (
     rollout_size,
 )
 from common.checks import check_choice, check_number
+from common.versions import library_versions
 
 
 # ------------------------------------------------------------------ env building
@@ -221,38 +221,6 @@ class TrainResult:
     eval_time_s: float  # all evaluations
     agent_steps_per_s: float  # robot steps trained per second of train_time_s
     env_steps_per_s: float  # env steps (3 robot steps each) per second of train_time_s
-
-
-VERSIONED = (
-    "numpy",
-    "torch",
-    "stable-baselines3",
-    "gymnasium",
-    "pettingzoo",
-    "pybullet",
-    "opencv-python-headless",
-    "scikit-learn",
-    "scipy",
-)
-"""The distributions whose installed versions ``config.json`` records: the learning stack
-and the simulation and perception stack (renderer, HOG/KCF, SVMs), whose versions can move
-a seeded run's figures as much as the learning stack's can."""
-
-
-def library_versions(names: Sequence[str] = VERSIONED) -> dict[str, str]:
-    """``{"python": ..., name: version}`` of the installed distributions ``names`` (their
-    package metadata: ``opencv-python-headless`` 4.14.0.94 where ``cv2.__version__`` says
-    4.14.0; ``"not installed"`` for one that is not, as an ``opencv-python`` wheel in place
-    of the headless one)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    def installed(name: str) -> str:
-        try:
-            return version(name)
-        except PackageNotFoundError:
-            return "not installed"
-
-    return {"python": platform.python_version(), **{name: installed(name) for name in names}}
 
 
 def _check_n_steps(n_steps: int | None, algo: str) -> None:

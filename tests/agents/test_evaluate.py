@@ -7,6 +7,7 @@ import pytest
 
 from agents.evaluate import EvaluationRun, evaluate, main, parse_policy_options
 from agents.metrics import METRIC_KEYS
+from common.versions import library_versions
 from tests.agents.helpers import FORMAT1_PPO
 
 TOP_KEYS = {
@@ -96,6 +97,8 @@ def test_one_episode_writes_json_trace_and_plots(capsys, tmp_path):
 
     result = json.loads(out.read_text())
     assert TOP_KEYS <= set(result)
+    # beside the figures, the installed versions of the libraries that move them
+    assert result["versions"] == library_versions()
     assert (result["policy"], result["scenario"], result["fusion"]) == (
         "scripted",
         "paper",

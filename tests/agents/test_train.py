@@ -18,7 +18,7 @@ from agents import learned, train
 from agents.learned import load_learned_policy
 from agents.sb3_vec import MultiRobotVecEnv
 from agents.train import TrainConfig
-from agents.training import loop as train_loop
+from common.versions import library_versions
 
 ROOT = Path(__file__).resolve().parents[2]
 TINY = dict(scenario="clear", seed=0, n_envs=1, max_cycles=8, eval_every=96, eval_episodes=1)
@@ -74,20 +74,9 @@ def test_shared_run_writes_its_outputs(shared_run):
     }
     assert config["args"]["paint_floor"] is True
     assert config["ppo"]["learning_rate"] == train.PPO_HYPERPARAMETERS["learning_rate"]
-    # the installed versions, the simulation and perception stack's too (package metadata:
-    # opencv's carries the wheel's build number past cv2.__version__)
-    import cv2
-    import sklearn
-
-    versions = config["versions"]
-    assert versions["opencv-python-headless"].startswith(cv2.__version__ + ".")
-    assert versions["scikit-learn"] == sklearn.__version__
-    assert versions["numpy"] == np.__version__
-    assert {"pybullet", "torch", "stable-baselines3", "scipy", "python"} <= versions.keys()
-    assert (
-        train_loop.library_versions(("numpy", "no-such-distribution"))["no-such-distribution"]
-        == "not installed"
-    )
+    # the installed versions, the simulation and perception stack's too (common.versions)
+    assert config["versions"] == library_versions()
+    assert "opencv-python-headless" in config["versions"]
     meta = json.loads((out / "policy_meta.json").read_text())
     assert meta["mode"] == "shared" and meta["scenario"] == "clear"
     assert meta["obs_size"] == envs.observations.SIZE

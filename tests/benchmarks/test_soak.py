@@ -1,9 +1,12 @@
 """benchmarks/soak.py: its floor flag reaches the env it steps."""
 
+import json
+
 import pytest
 
 import envs
 from benchmarks import soak
+from common.versions import library_versions
 
 
 @pytest.mark.parametrize(
@@ -24,3 +27,5 @@ def test_the_floor_flags_reach_the_env_and_the_json(tmp_path, monkeypatch, flags
     result = soak.main([*argv, *flags])
     assert built == [(painted, painted)]
     assert result["paint_floor"] is painted and result["steps"] == 2
+    written = json.loads(out.read_text())
+    assert written == {**result, "versions": library_versions()}
