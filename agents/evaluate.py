@@ -65,8 +65,9 @@ from rich.table import Table
 import envs
 from agents.metrics import METRIC_KEYS
 from agents.registry import parse_options, policy_names
-from agents.runner import EvaluationRun, check_arguments, evaluate, write_result
+from agents.runner import EvaluationRun, check_arguments, evaluate, write_json
 from agents.trace import FEATURE_NAMES, TraceRecorder
+from common.versions import with_versions
 from envs.config import FUSION_MODES, add_settings_flag, parse_settings
 
 FLAGGED_FIELDS = {
@@ -307,7 +308,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         except ValueError as exc:  # (a first-episode output asked for beside --workers)
             parser.error(str(exc))
     if args.json is not None:
-        write_result(args.json, result, *(() if args.workers is None else ("ray",)))
+        write_json(args.json, with_versions(result, *(() if args.workers is None else ("ray",))))
     print_summary(result)
     return result
 

@@ -33,7 +33,7 @@ from agents.protocol import Policy
 from agents.registry import make_policy
 from agents.trace import TraceRecorder
 from common.checks import check_choice
-from common.versions import VERSIONED, library_versions
+from common.versions import with_versions
 from envs.config import FUSION_MODES
 from envs.observations import sensor_overrides
 
@@ -342,7 +342,7 @@ def evaluate(
     )
     result = run.execute()
     if json_path is not None:
-        write_result(Path(json_path), result)
+        write_json(Path(json_path), with_versions(result))
     return result
 
 
@@ -363,12 +363,6 @@ def write_json(path: Path, data: Mapping[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
 
 
-def write_result(path: Path, result: Mapping[str, Any], *more_versioned: str) -> None:
-    """Write an evaluation's metrics with the installed versions of the libraries that move
-    them (``versions``: ``common.versions.VERSIONED`` and ``more_versioned``)."""
-    write_json(path, {**result, "versions": library_versions((*VERSIONED, *more_versioned))})
-
-
 __all__ = [
     "EvaluationRun",
     "check_arguments",
@@ -376,5 +370,4 @@ __all__ = [
     "open_video",
     "run_episode",
     "write_json",
-    "write_result",
 ]

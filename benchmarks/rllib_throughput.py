@@ -37,7 +37,7 @@ from pathlib import Path  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run as a script: the project
 
 from benchmarks.throughput import ppo_agent_steps_per_s, vec_agent_steps_per_s  # noqa: E402
-from common.versions import VERSIONED, library_versions  # noqa: E402
+from common.versions import with_versions  # noqa: E402
 
 
 def rllib_rates(runners: int, steps: int, seed: int, iterations: int) -> dict[str, float]:
@@ -110,8 +110,7 @@ def main(argv: list[str] | None = None) -> dict:
         print(f"{key}: {value:.3f}" if isinstance(value, float) else f"{key}: {value}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        versions = library_versions((*VERSIONED, "ray"))
-        Path(args.json).write_text(json.dumps({**out, "versions": versions}, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps(with_versions(out, "ray"), indent=2) + "\n")
     return out
 
 

@@ -38,7 +38,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
-from common.versions import library_versions  # noqa: E402
+from common.versions import with_versions  # noqa: E402
 
 
 def rss_mb() -> float:
@@ -165,9 +165,7 @@ def main(argv: list[str] | None = None) -> dict:
             f"{growth:+.1f} MB; linear fit slope {slope:+.3f} MB per 1000 steps"
         )
     if args.json is not None:
-        args.json.write_text(
-            json.dumps({**result, "versions": library_versions()}, indent=2) + "\n"
-        )
+        args.json.write_text(json.dumps(with_versions(result), indent=2) + "\n")
         print(f"wrote {args.json}")
     return result
 

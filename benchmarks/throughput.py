@@ -82,7 +82,7 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402
-from common.versions import library_versions  # noqa: E402
+from common.versions import with_versions  # noqa: E402
 from envs.world import NUM_ROBOTS  # noqa: E402
 
 
@@ -618,7 +618,7 @@ def main(argv: list[str] | None = None) -> dict:
             )
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({**result, "versions": library_versions()}, f, indent=2)
+            json.dump(with_versions(result), f, indent=2)
     return result
 
 

@@ -10,7 +10,8 @@ two figures can be told apart by install.
 from __future__ import annotations
 
 import platform
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 VERSIONED = (
     "numpy",
@@ -43,4 +44,10 @@ def library_versions(names: Sequence[str] = VERSIONED) -> dict[str, str]:
     return {"python": platform.python_version(), **{name: installed(name) for name in names}}
 
 
-__all__ = ["VERSIONED", "library_versions"]
+def with_versions(data: Mapping[str, Any], *more_versioned: str) -> dict[str, Any]:
+    """``data`` with ``versions``: those of :data:`VERSIONED` and ``more_versioned`` (as
+    ``"ray"`` for an output of a Ray run), the form every ``--json`` output is written in."""
+    return {**data, "versions": library_versions((*VERSIONED, *more_versioned))}
+
+
+__all__ = ["VERSIONED", "library_versions", "with_versions"]

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from common.versions import library_versions
+from common.versions import with_versions
 from perception.metrics import box_iou, centre_error, precision_at, success_auc
 
 EVAL_SCENE_BASE = 900_000
@@ -400,7 +400,7 @@ def main(argv: list[str] | None = None) -> dict:
     report["model_dir"] = None if args.models is None else str(args.models)
     report["scenario"] = args.scenario
     report["settings"] = args.settings
-    report["versions"] = library_versions()
+    report = with_versions(report)
     args.json.write_text(json.dumps(report, indent=2))
     for key in (
         "hog_accuracy",
