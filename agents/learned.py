@@ -115,7 +115,7 @@ def policy_meta(
     check_choice("normalize", normalize, NORMALIZATIONS)
     check_frame_stack("frame_stack", frame_stack)
     check_prior(prior, residual_scale, mode, prior_options)
-    beams = obs_table.range_beams_of(env_overrides)  # (the proximity ring's columns)
+    layout = obs_table.layout_of(env_overrides)  # (the ring's and the track's columns)
     return {
         "format": META_FORMAT,
         "algorithm": algorithm,
@@ -125,8 +125,8 @@ def policy_meta(
         "mode": mode,
         "scenario": scenario,
         "agents": list(envs.AGENTS),
-        "obs_size": obs_table.observation_size(beams),
-        "observation_fields": [f.name for f in obs_table.observation_fields(beams)],
+        "obs_size": obs_table.observation_size(**layout),
+        "observation_fields": [f.name for f in obs_table.observation_fields(**layout)],
         "action_size": 2,
         "env_overrides": dict(env_overrides),
         "prior": prior,
@@ -191,14 +191,13 @@ def read_policy_meta(model_path: str | Path) -> dict[str, Any]:
         )
     if meta.get("agents") != list(envs.AGENTS):
         problems.append(f"agents must be {list(envs.AGENTS)}, got {meta.get('agents')!r}")
-    beams = obs_table.range_beams_of(meta.get("env_overrides"))
-    if meta.get("obs_size") != obs_table.observation_size(beams):
+    layout = obs_table.layout_of(meta.get("env_overrides"))
+    if meta.get("obs_size") != obs_table.observation_size(**layout):
         problems.append(
             f"obs_size is {meta.get('obs_size')!r} but this env's observation has "
-            f"{obs_table.observation_size(beams)} fields with range_beams={beams} "
-            "(retrain the policy)"
+            f"{obs_table.observation_size(**layout)} fields with {layout} (retrain the policy)"
         )
-    elif meta.get("observation_fields") != [f.name for f in obs_table.observation_fields(beams)]:
+    elif meta.get("observation_fields") != [f.name for f in obs_table.observation_fields(**layout)]:
         problems.append(
             "observation_fields differ from this env's observation layout (retrain the policy)"
         )
@@ -309,13 +308,16 @@ def meta_obs_size(meta: Mapping[str, Any]) -> int:
     in ``env_overrides`` gives (``obs_table.SIZE`` without one)."""
     if "obs_size" in meta:
         return int(meta["obs_size"])
-    return obs_table.observation_size(obs_table.range_beams_of(meta.get("env_overrides")))
+    return obs_table.observation_size(**obs_table.layout_of(meta.get("env_overrides")))
 
 
-def check_env(env: Any, agents: Sequence[str], obs_size: int = obs_table.SIZE) -> None:
+def check_env(
+    env: Any, agents: Sequence[str], obs_size: int = obs_table.SIZE, note: str = ""
+) -> None:
     """Raise a ``ValueError`` unless the parallel ``env`` has the robots ``agents`` a learned
     policy was trained for and its observation size ``obs_size`` (an object without
-    ``possible_agents`` is not checked)."""
+    ``possible_agents`` is not checked); the error ends with ``note`` (the policy's sensors,
+    ``obs_table.layout_note``)."""
     found = getattr(env, "possible_agents", None)
     if found is None:
         return
@@ -325,10 +327,8 @@ def check_env(env: Any, agents: Sequence[str], obs_size: int = obs_table.SIZE) -
         )
     shape = tuple(env.observation_space(agents[0]).shape)
     if shape != (obs_size,):
-        beams = obs_size - obs_table.SIZE
-        ring = f" (a proximity ring of range_beams={beams})" if beams > 0 else ""
         raise ValueError(
-            f"the policy expects observations of shape ({obs_size},){ring}, the env gives {shape}"
+            f"the policy expects observations of shape ({obs_size},){note}, the env gives {shape}"
         )
 
 
@@ -398,7 +398,7 @@ class LearnedPolicy:
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size the policy was trained on;
         start a new episode (the stacked inputs' history is cleared)."""
-        check_env(env, self.agents, self.obs_size)
+        check_env(env, self.agents, self.obs_size, obs_table.layout_note(self.meta))
         self._history = {}
         if self.prior is not None:
             self.prior.reset(env, seed=seed)

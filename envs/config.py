@@ -131,6 +131,10 @@ class EnvConfig:
     # the observation, envs.observations).
     range_beams: int = 0
     range_max_m: float = 1.0
+    # The team's track (off by default): the shared estimate followed no faster than the
+    # target can move (envs.track), its range, bearing and gap to the estimate appended to
+    # the observation after the ring (envs.observations.TRACK_FIELDS).
+    track_fields: bool = False
 
     # Forward camera on each robot. fov_deg is the vertical field of view.
     image_width: int = 128
@@ -291,7 +295,13 @@ class EnvConfig:
         _check_range("sigma", self.sigma, 0.0, 100.0)
         _check_range("association_radius_m", self.association_radius_m, 0.0, 10.0, low_open=True)
         _check_range("gate_radius_m", self.gate_radius_m, 0.0, 10.0, low_open=True)
-        for name in ("research_on_loss", "reanchor_tracker", "paint_floor", "allow_model_mismatch"):
+        for name in (
+            "research_on_loss",
+            "reanchor_tracker",
+            "paint_floor",
+            "allow_model_mismatch",
+            "track_fields",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(
                     f"{name} must be a bool (True or False), got {getattr(self, name)!r}"

@@ -119,14 +119,32 @@ def range_fields(range_beams: int) -> tuple[Field, ...]:
     )
 
 
-def observation_fields(range_beams: int = 0) -> tuple[Field, ...]:
-    """Every field of an observation row of an env with ``range_beams`` (0: ``FIELDS``)."""
-    return FIELDS + range_fields(range_beams)
+TRACK_FIELDS: tuple[Field, ...] = (
+    Field("has_track", 0, 1, "1 once the team has a track (its first decision on)"),
+    Field("track_range", 0, 1, "range to the team's track / arena diagonal"),
+    Field("track_cos_bearing", -1, 1, "cos of the bearing to the track (own frame)"),
+    Field("track_sin_bearing", -1, 1, "sin of the bearing to the track (own frame)"),
+    Field(
+        "track_gap",
+        0,
+        1,
+        "distance from the track to the shared estimate / arena diagonal (0 without a "
+        "decision): a jump of the team decision shows here",
+    ),
+)
+"""The team track's fields (``EnvConfig.track_fields``; ``envs.track``: the shared estimate
+followed no faster than the target can move), appended after the proximity ring's."""
 
 
-def observation_size(range_beams: int = 0) -> int:
-    """Length of an observation row of an env with ``range_beams``."""
-    return SIZE + range_beams
+def observation_fields(range_beams: int = 0, track: bool = False) -> tuple[Field, ...]:
+    """Every field of an observation row of an env with ``range_beams`` and, with
+    ``track``, the track fields (neither: ``FIELDS``)."""
+    return FIELDS + range_fields(range_beams) + (TRACK_FIELDS if track else ())
+
+
+def observation_size(range_beams: int = 0, track: bool = False) -> int:
+    """Length of an observation row of an env with ``range_beams`` (and ``track``)."""
+    return SIZE + range_beams + (len(TRACK_FIELDS) if track else 0)
 
 
 def range_beams_of(env_overrides: object) -> int:
@@ -136,19 +154,45 @@ def range_beams_of(env_overrides: object) -> int:
     return beams if isinstance(beams, int) and not isinstance(beams, bool) else 0
 
 
+def layout_of(env_overrides: object) -> dict[str, Any]:
+    """The observation layout of a policy's ``env_overrides`` as keywords of
+    :func:`observation_fields` and :func:`observation_size`: its ring's ``range_beams`` and
+    whether it has the ``track`` fields (``track_fields`` True)."""
+    track = isinstance(env_overrides, Mapping) and env_overrides.get("track_fields") is True
+    return {"range_beams": range_beams_of(env_overrides), "track": track}
+
+
+def layout_note(meta: object) -> str:
+    """What a policy's metadata (``policy_meta.json``) says beyond ``FIELDS`` in its rows,
+    for errors: " (a proximity ring of range_beams=B)" and/or " (the track fields)"."""
+    overrides = meta.get("env_overrides") if isinstance(meta, Mapping) else None
+    layout = layout_of(overrides)
+    note = f" (a proximity ring of range_beams={layout['range_beams']})"
+    return (note if layout["range_beams"] else "") + (
+        " (the track fields)" if layout["track"] else ""
+    )
+
+
 def sensor_overrides(env_overrides: object) -> dict[str, Any]:
     """The ``EnvConfig`` fields among ``env_overrides`` that shape the observation (the
-    proximity ring's ``range_beams`` and ``range_max_m``), so that a policy is evaluated
-    with the sensors it was trained with; empty without a ring."""
-    if not isinstance(env_overrides, Mapping) or not range_beams_of(env_overrides):
+    proximity ring's ``range_beams`` and ``range_max_m``, and ``track_fields``), so that a
+    policy is evaluated with the sensors it was trained with; empty without either."""
+    if not isinstance(env_overrides, Mapping):
         return {}
-    return {k: env_overrides[k] for k in ("range_beams", "range_max_m") if k in env_overrides}
+    names = ("range_beams", "range_max_m") if range_beams_of(env_overrides) else ()
+    if layout_of(env_overrides)["track"]:
+        names += ("track_fields",)
+    return {k: env_overrides[k] for k in names if k in env_overrides}
 
 
-def observation_bounds(range_beams: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) float32 of an observation row of an env with ``range_beams``."""
-    pad = np.zeros(range_beams, dtype=np.float32)
-    return np.concatenate([LOW, pad]), np.concatenate([HIGH, pad + 1.0])
+def observation_bounds(range_beams: int = 0, track: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) float32 of an observation row of an env with ``range_beams`` (and
+    ``track``)."""
+    fields = observation_fields(range_beams, track)
+    return (
+        np.array([f.low for f in fields], dtype=np.float32),
+        np.array([f.high for f in fields], dtype=np.float32),
+    )
 
 
 # Robot j's teammates 1 and 2 (the other robots in index order, of three) and their
@@ -173,10 +217,13 @@ def observation_rows(
     measurements: Sequence[FrameMeasurement],
     decided_boxes: Sequence[tuple[float, float, float, float] | None],
     ranges: np.ndarray | None = None,
+    track: bool = False,
+    track_xy: np.ndarray | None = None,
 ) -> np.ndarray:
     """Every robot's observation row, all three robots at once: (3, SIZE) float32, clipped
-    to ``LOW``/``HIGH``, then the proximity ring's columns when ``ranges`` is given (3,
-    ``observation_size(range_beams)``); robot ``j``'s row is row ``j``.
+    to ``LOW``/``HIGH``, then the proximity ring's columns when ``ranges`` is given and the
+    track's (``TRACK_FIELDS``) with ``track`` (3, ``observation_size(range_beams, track)``);
+    robot ``j``'s row is row ``j``.
 
     Args:
         cfg: the env's config (arena and image sizes, the observations' scales).
@@ -189,6 +236,8 @@ def observation_rows(
         decided_boxes: each robot's box on the decided region, or None.
         ranges: (3, range_beams) the proximity ring's readings in metres
             (``envs.world.World.range_scan``), or None without a ring.
+        track: whether the rows end with the track's fields.
+        track_xy: the team's track (``envs.track.TeamTrack``), None before it exists.
 
     The rows are filled as plain floats (IEEE double, the operations of the array formulas
     in the same order; ``math``'s cos, sin and atan2 and the C library's hypot, as numpy's)
@@ -265,10 +314,32 @@ def observation_rows(
         rows.append(row)
     v = np.array(rows, dtype=np.float32)
     np.clip(v, LOW, HIGH, out=v)
-    if ranges is None:
-        return v
-    ring = np.clip(np.asarray(ranges, dtype=np.float64) / cfg.range_max_m, 0.0, 1.0)
-    return np.hstack([v, ring.astype(np.float32)])
+    parts = [v]
+    if ranges is not None:
+        ring = np.clip(np.asarray(ranges, dtype=np.float64) / cfg.range_max_m, 0.0, 1.0)
+        parts.append(ring.astype(np.float32))
+    if track:
+        parts.append(_track_columns(poses, estimate, track_xy, diag))
+    return parts[0] if len(parts) == 1 else np.hstack(parts)
+
+
+def _track_columns(
+    poses: list[list[float]],
+    estimate: list[float] | None,
+    track_xy: np.ndarray | None,
+    diag: float,
+) -> np.ndarray:
+    """The ``TRACK_FIELDS`` columns of the three rows (3, 5) float32, clipped."""
+    out = np.zeros((len(poses), len(TRACK_FIELDS)), dtype=np.float32)
+    if track_xy is None:
+        return out
+    tx, ty = track_xy.tolist()
+    gap = 0.0 if estimate is None else hypot(estimate[0] - tx, estimate[1] - ty) / diag
+    for j, (x, y, yaw) in enumerate(poses):
+        dx, dy = tx - x, ty - y
+        bearing = math.atan2(dy, dx) - yaw
+        out[j] = (1.0, hypot(dx, dy) / diag, math.cos(bearing), math.sin(bearing), gap)
+    return np.clip(out, -1.0, 1.0, out=out)
 
 
 def _box_fields(row: list[float], prefix: str, box, width: int, height: int) -> None:
@@ -291,6 +362,11 @@ def markdown_table() -> str:
         "default): the proximity ring, one field per beam, the first along the heading, "
         "counter-clockwise; free distance from the robot's edge / `range_max_m` |"
     )
+    for k, f in enumerate(TRACK_FIELDS):
+        lines.append(
+            f"| +{k} | `{f.name}` | [{f.low:g}, {f.high:g}] | only with "
+            f"`EnvConfig.track_fields` (off by default), after the ring: {f.doc} |"
+        )
     return "\n".join(lines)
 
 

@@ -76,7 +76,7 @@ class MultiRobotTrackingEnv(ParallelEnv):
         self._action_space = {
             a: gymnasium.spaces.Box(-1.0, 1.0, (2,), np.float32) for a in self.possible_agents
         }
-        low, high = obs_table.observation_bounds(self.config.range_beams)
+        low, high = obs_table.observation_bounds(self.config.range_beams, self.config.track_fields)
         self._observation_space = {
             a: gymnasium.spaces.Box(low, high, dtype=np.float32) for a in self.possible_agents
         }
@@ -246,6 +246,8 @@ class MultiRobotTrackingEnv(ParallelEnv):
             sensed.measurements,
             [sensed.decided_box(j) for j in range(NUM_ROBOTS)],
             self._world.range_scan() if self.config.range_beams else None,
+            self.config.track_fields,
+            sensed.track_xy,
         )
         return {agent: rows[j] for j, agent in enumerate(self.possible_agents)}
 

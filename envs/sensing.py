@@ -1,5 +1,5 @@
 """The team's sensing loop of one step: render -> perception -> free space -> geometry ->
-fusion -> tracker control, each stage timed.
+fusion (and the team's track) -> tracker control, each stage timed.
 
 Everything here works from the camera images (and the cameras' own poses and intrinsics);
 the segmentation masks ride along in the frames for ``envs.ground_truth`` and are never
@@ -19,6 +19,7 @@ from envs import observations as obs_table
 from envs.config import EnvConfig
 from envs.geometry import team_candidate_points
 from envs.targets import TargetModels
+from envs.track import TeamTrack
 from envs.world import NUM_ROBOTS, CameraFrame, World
 from fusion import FusionConfig, FusionOutput, RobotMeasurement, TeamFusion
 from perception.freespace import FreeSpace, FreeSpaceConfig
@@ -40,12 +41,15 @@ class SensedStep:
             tracker).
         free_ranges: (J, ``FREE_SECTORS``) free floor ahead per image sector, metres.
         fused: the team fusion's output (decision, V, Omega, weights, estimate).
+        track_xy: the team's speed-limited track of the estimate (``envs.track``) after
+            this step, None before the episode's first decision.
     """
 
     frames: list[CameraFrame]
     measurements: list[FrameMeasurement]
     free_ranges: np.ndarray
     fused: FusionOutput
+    track_xy: np.ndarray | None = None
 
     def decided_box(self, j: int) -> tuple[float, float, float, float] | None:
         """Robot ``j``'s box (x, y, w, h) on the team's decided region (its tracked box
@@ -85,6 +89,7 @@ class TeamSensing:
         perception: each robot's ``RobotPerception`` (proposals, scores, KCF tracker).
         free_space: each robot's ``FreeSpace`` (it learns the floor colour over frames).
         fusion: the team's ``TeamFusion`` (eqs. 1, 2, 11, 15 and Algorithm 1).
+        track: the team's speed-limited track of the fusion's estimate (``envs.track``).
         stage_seconds: seconds spent per stage (``STAGES``) since creation.
 
     Raises:
@@ -133,6 +138,7 @@ class TeamSensing:
                 research_on_loss=cfg.research_on_loss,
             )
         )
+        self.track = TeamTrack(cfg.target_speed_mps, cfg.dt_s)
         self.stage_seconds = dict.fromkeys(STAGES, 0.0)
 
     def draw_target(self, rng: np.random.Generator) -> EnvConfig:
@@ -146,12 +152,14 @@ class TeamSensing:
         return self.targets.config(index)
 
     def reset(self) -> None:
-        """Forget the episode: trackers stopped, free-space floor colour and fusion reset."""
+        """Forget the episode: trackers stopped, free-space floor colour, fusion and track
+        reset."""
         for perception in self.perception:
             perception.reset()
         for free_space in self.free_space:
             free_space.reset()
         self.fusion.reset()
+        self.track.reset()
 
     def perception_stages(self) -> dict[str, float]:
         """Seconds per perception stage, summed over the robots."""
@@ -188,6 +196,7 @@ class TeamSensing:
                 for m, ground in zip(measurements, grounds, strict=True)
             ]
         )
+        track_xy = self.track.update(fused.estimate_xy if fused.decision else None)
         t4 = perf_counter()
         # Trackers follow Algorithm 1: start on the decided region, stop when leaving Omega.
         for j, perception in enumerate(self.perception):
@@ -204,4 +213,4 @@ class TeamSensing:
         stages["free_space"] += t3 - t2
         stages["fusion"] += t4 - t3  # geometry, association, Algorithm 1
         stages["tracker_control"] += t5 - t4
-        return SensedStep(frames, measurements, free_ranges, fused)
+        return SensedStep(frames, measurements, free_ranges, fused, track_xy)

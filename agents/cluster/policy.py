@@ -164,7 +164,8 @@ class RllibPolicy:
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Check that ``env`` has the robots and observation size of the policy."""
-        learned.check_env(env, self.agents, self.obs_size)
+        note = obs_table.layout_note(self.meta)
+        learned.check_env(env, self.agents, self.obs_size, note)
 
     def act(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """One float32 ``(speed, turn)`` in ``[-1, 1]`` per agent in ``observations``."""

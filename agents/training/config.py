@@ -26,13 +26,12 @@ from agents import learned
 from agents.actions import check_speed_range
 from agents.residual import DEFAULT_RESIDUAL_SCALE, PRIORS, check_prior, check_prior_options
 from agents.training.env_settings import (
-    FLAGGED_ENV_FIELDS,
-    SHAPING_FIELDS,
     check_training_env,
     flag,
     read_only_settings,
     training_env_overrides,
 )
+from agents.training.widen import resumable_settings
 from common.checks import check_choice, check_number
 from envs.config import REWARD_MODES
 
@@ -321,7 +320,8 @@ class TrainConfig:
     def _check_resume_meta(self) -> None:
         """A resumed run must act as the checkpoint was trained: the same algorithm, mode,
         normalisation, floor, env settings but the reward shaping (:data:`SHAPING_FIELDS`,
-        which a curriculum changes), prior, residual scale and prior options (read from the
+        which a curriculum changes) and the track fields it may switch on
+        (``agents.training.widen``), prior, residual scale and prior options (read from the
         ``policy_meta.json`` beside it, when there is one; :meth:`_check_paths` has checked
         the checkpoint itself), and a normalised one needs its statistics beside it.
 
@@ -373,9 +373,9 @@ class TrainConfig:
                 f"--resume {resume!r} was trained on {trained}, but paint_floor is "
                 f"{json.dumps(self.paint_floor)}; pass {floor_flag(painted)} to resume it"
             )
-        skip = FLAGGED_ENV_FIELDS + SHAPING_FIELDS
-        recorded = {k: v for k, v in meta["env_overrides"].items() if k not in skip}
-        asked = {k: v for k, v in self.env_settings.items() if k not in SHAPING_FIELDS}
+        recorded, asked = resumable_settings(
+            resume, self.mode, meta["env_overrides"], self.env_settings
+        )
         asked = json.loads(json.dumps(asked))  # (tuples as JSON lists)
         if asked != recorded:
             raise ValueError(

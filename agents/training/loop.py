@@ -18,6 +18,8 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import envs
 from agents import learned
 from agents.actions import check_speed_range
@@ -33,6 +35,7 @@ from agents.training.config import (
     flag,
     rollout_size,
 )
+from agents.training.widen import old_columns, widen_model, widen_normalizer
 from common.checks import check_choice, check_number
 from common.versions import library_versions
 
@@ -166,6 +169,16 @@ def _resume_replay_buffer(model: Any, resume: str | Path, num_envs: int, speed_r
             f"{flag('n_envs')} it was trained with"
         )
     return f"loaded from {path}"
+
+
+def _widened_columns(c: TrainConfig, meta: dict[str, Any]) -> np.ndarray | None:
+    """Where the input columns of ``c.resume``'s checkpoint sit in this run's input, when
+    this run's rows have more fields (``agents.training.widen``); None otherwise."""
+    if c.resume is None or not Path(c.resume).with_name(learned.META_NAME).is_file():
+        return None
+    n_old = learned.meta_obs_size(learned.read_policy_meta(c.resume))
+    n_new = int(meta["obs_size"])
+    return None if n_old == n_new else old_columns(n_old, n_new, c.frame_stack)
 
 
 def new_model(
@@ -311,16 +324,24 @@ def train(
             from stable_baselines3.common.vec_env import VecFrameStack
 
             venv = VecFrameStack(venv, c.frame_stack)
+        columns = _widened_columns(c, meta)  # (None: the checkpoint's input, if any)
         if c.normalize != "none":
             venv = normalize_env(venv, c.normalize, hyper["gamma"], c.resume)
+            if columns is not None:
+                widen_normalizer(venv, columns)
         replay_buffer = None
-        if c.resume is not None:
+        if c.resume is not None and columns is None:
             model = learned.load_model(c.resume, c.algorithm, env=venv)
             model.set_random_seed(c.seed)
             if c.algo == "sac":
                 replay_buffer = _resume_replay_buffer(model, c.resume, num_envs, c.speed_range)
         else:
             model = new_model(c, venv, hyper, n_steps)
+        if columns is not None:
+            widened = widen_model(learned.load_model(c.resume, c.algorithm), model, columns)
+            if c.algo == "sac":  # (fresh transitions before SAC learns again)
+                model.learning_starts = model.num_timesteps + hyper["learning_starts"]
+                replay_buffer = f"empty (observation widened: {', '.join(widened)})"
         n_steps, batch_size = _update_sizes(model, c.algo)
         warm = {}
         if c.init == "heuristic":
