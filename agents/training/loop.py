@@ -337,11 +337,12 @@ def train(
                 replay_buffer = _resume_replay_buffer(model, c.resume, num_envs, c.speed_range)
         else:
             model = new_model(c, venv, hyper, n_steps)
+        widened = []
         if columns is not None:
             widened = widen_model(learned.load_model(c.resume, c.algorithm), model, columns)
             if c.algo == "sac":  # (fresh transitions before SAC learns again)
                 model.learning_starts = model.num_timesteps + hyper["learning_starts"]
-                replay_buffer = f"empty (observation widened: {', '.join(widened)})"
+                replay_buffer = "empty (the observation was widened)"
         n_steps, batch_size = _update_sizes(model, c.algo)
         warm = {}
         if c.init == "heuristic":
@@ -375,6 +376,8 @@ def train(
             record["normalize"] = {"gamma": hyper["gamma"], **NORMALIZE_SETTINGS}
         if replay_buffer is not None:
             record["replay_buffer"] = replay_buffer
+        if widened:  # (agents.training.widen: the weights that got the new columns)
+            record["widened"] = widened
         (out / "config.json").write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
         learned.write_policy_meta(checkpoint_dir, meta)
 

@@ -150,7 +150,14 @@ def test_a_run_resumed_with_the_track_starts_from_the_checkpoints_weights(tmp_pa
     assert meta["obs_size"] == n_new
     assert meta["env_overrides"]["track_fields"] is True
     record = json.loads((out / "config.json").read_text())
-    assert record["replay_buffer"].startswith("empty (observation widened: actor.latent_pi.0")
+    assert record["replay_buffer"] == "empty (the observation was widened)"
+    assert record["widened"] == [
+        "actor.latent_pi.0.weight",
+        "critic.qf0.0.weight",
+        "critic.qf1.0.weight",
+        "critic_target.qf0.0.weight",
+        "critic_target.qf1.0.weight",
+    ]
     old = learned.load_model(first / "model.zip", "SAC")
     new = learned.load_model(out / "model.zip", "SAC")
     columns = old_columns(n_old, n_new, 2)
