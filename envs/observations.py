@@ -288,12 +288,12 @@ def observation_rows(
         for col, r in zip(FREE_COLUMNS, free, strict=True):
             row[col] = r / FREE_MAX_RANGE_M
         if estimate is not None:
-            dx, dy = estimate[0] - x, estimate[1] - y
-            bearing = math.atan2(dy, dx) - yaw
             row[ix["has_estimate"]] = 1.0
-            row[ix["estimate_range"]] = hypot(dx, dy) / diag
-            row[ix["estimate_cos_bearing"]] = math.cos(bearing)
-            row[ix["estimate_sin_bearing"]] = math.sin(bearing)
+            (
+                row[ix["estimate_range"]],
+                row[ix["estimate_cos_bearing"]],
+                row[ix["estimate_sin_bearing"]],
+            ) = _range_bearing(estimate, x, y, yaw, diag)
         row[ix["team_confidence"]] = V
         row[ix["flag"]] = flag
         row[ix["in_omega"]] = omega[j]
@@ -336,10 +336,18 @@ def _track_columns(
     tx, ty = track_xy.tolist()
     gap = 0.0 if estimate is None else hypot(estimate[0] - tx, estimate[1] - ty) / diag
     for j, (x, y, yaw) in enumerate(poses):
-        dx, dy = tx - x, ty - y
-        bearing = math.atan2(dy, dx) - yaw
-        out[j] = (1.0, hypot(dx, dy) / diag, math.cos(bearing), math.sin(bearing), gap)
+        out[j] = (1.0, *_range_bearing((tx, ty), x, y, yaw, diag), gap)
     return np.clip(out, -1.0, 1.0, out=out)
+
+
+def _range_bearing(
+    point: Sequence[float], x: float, y: float, yaw: float, diag: float
+) -> tuple[float, float, float]:
+    """Range to ``point`` from a robot at (x, y) heading ``yaw`` / ``diag``, and the cos and
+    sin of its bearing in the robot's frame (plain floats)."""
+    dx, dy = point[0] - x, point[1] - y
+    bearing = math.atan2(dy, dx) - yaw
+    return hypot(dx, dy) / diag, math.cos(bearing), math.sin(bearing)
 
 
 def _box_fields(row: list[float], prefix: str, box, width: int, height: int) -> None:
