@@ -329,20 +329,20 @@ def train(
             venv = normalize_env(venv, c.normalize, hyper["gamma"], c.resume)
             if columns is not None:
                 widen_normalizer(venv, columns)
-        replay_buffer = None
-        if c.resume is not None and columns is None:
+        replay_buffer, widened = None, []
+        if columns is not None:  # (a fresh model on this input, the checkpoint copied in)
+            model = new_model(c, venv, hyper, n_steps)
+            widened = widen_model(learned.load_model(c.resume, c.algorithm), model, columns)
+            if c.algo == "sac":  # (fresh transitions before SAC learns again)
+                model.learning_starts = model.num_timesteps + hyper["learning_starts"]
+                replay_buffer = "empty (the observation was widened)"
+        elif c.resume is not None:
             model = learned.load_model(c.resume, c.algorithm, env=venv)
             model.set_random_seed(c.seed)
             if c.algo == "sac":
                 replay_buffer = _resume_replay_buffer(model, c.resume, num_envs, c.speed_range)
         else:
             model = new_model(c, venv, hyper, n_steps)
-        widened = []
-        if columns is not None:
-            widened = widen_model(learned.load_model(c.resume, c.algorithm), model, columns)
-            if c.algo == "sac":  # (fresh transitions before SAC learns again)
-                model.learning_starts = model.num_timesteps + hyper["learning_starts"]
-                replay_buffer = "empty (the observation was widened)"
         n_steps, batch_size = _update_sizes(model, c.algo)
         warm = {}
         if c.init == "heuristic":
